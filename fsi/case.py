@@ -1,0 +1,519 @@
+"""The case schema: read a TOML scene, apply ``--set`` overrides, validate it
+completely, and hand the time loop plain dataclasses.
+
+Every check runs before any work: a bad case raises :class:`CaseError` naming
+the key, the value and what was expected; ``fsi.run`` turns it into one line
+on stderr and exit code 2, with no result files written.
+
+The key names are the public contract of ``../shared/CASE_FORMAT.md``; the
+extensions made here are documented in the README ("Case format").
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+
+class CaseError(ValueError):
+    """A case that cannot be run.  ``str(err)`` is the one message shown."""
+
+    def __init__(self, key: str, value: Any, expected: str, hint: str = ""):
+        self.key, self.value, self.expected = key, value, expected
+        msg = f"{key} = {value!r}: expected {expected}"
+        if hint:
+            msg += f" ({hint})"
+        super().__init__(msg)
+
+
+# --------------------------------------------------------------------------
+# Schema: one declarative table per section
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Key:
+    kind: str                    # "float", "int", "str", "bool", "vec2", "points", "strlist", "table"
+    default: Any = None
+    required: bool = False
+    check: Callable[[Any], bool] | None = None
+    expected: str = ""           # human text for the check
+    choices: tuple = ()
+
+
+def _pos(x):
+    return x > 0
+
+
+def _nonneg(x):
+    return x >= 0
+
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "run": {
+        "end_time": Key("float", required=True, check=_pos, expected="a positive time in s"),
+        "dt": Key("float", check=_pos, expected="a positive time step in s"),
+        "output_every": Key("float", check=_pos, expected="a positive interval in s"),
+        "frames_every": Key("float", check=_pos, expected="a positive interval in s"),
+        "analysis": Key("str", "dynamic", choices=("dynamic", "static")),
+        "load_steps": Key("int", 10, check=lambda n: n >= 1, expected="an integer >= 1"),
+        "cfl": Key("float", 0.2, check=lambda c: 0 < c <= 1, expected="a Courant number in (0, 1]"),
+        "checkpoint_every": Key("int", 2000, check=lambda n: n >= 0,
+                                expected="a number of steps >= 0 (0: none)"),
+        "checkpoint_seconds": Key("float", 60.0, check=_pos, expected="a positive wall time in s"),
+        "max_speed": Key("float", check=_pos, expected="a positive speed bound in m/s"),
+        "threads": Key("int", 0, check=_nonneg, expected="a thread count >= 0 (0: all cores)"),
+    },
+    "gravity": {
+        "g": Key("vec2", (0.0, -9.81)),
+    },
+    "fluid": {
+        "density": Key("float", 1000.0, check=_pos, expected="a positive density in kg/m^3"),
+        "sound_speed": Key("float", required=True, check=_pos, expected="a positive speed in m/s"),
+        "spacing": Key("float", required=True, check=_pos, expected="a positive spacing in m"),
+        "smoothing_ratio": Key("float", 1.3, check=lambda r: 1.0 <= r <= 2.5,
+                               expected="h/spacing between 1.0 and 2.5"),
+        "gamma": Key("float", 7.0, check=_pos, expected="a positive Tait exponent"),
+        "viscosity": Key("table"),
+        "xsph": Key("float", 0.05, check=lambda e: 0 <= e <= 1, expected="XSPH epsilon in [0, 1]"),
+        "block": Key("table"),
+    },
+    "fluid.viscosity": {
+        "alpha": Key("float", 1.0, check=_nonneg, expected="a coefficient >= 0"),
+        "beta": Key("float", 0.2, check=_nonneg, expected="a coefficient >= 0"),
+    },
+    "fluid.block": {
+        "lower": Key("vec2", required=True),
+        "upper": Key("vec2", required=True),
+    },
+    "wall": {
+        "points": Key("points", required=True),
+    },
+    "structure": {
+        "material": Key("str", "saint_venant_kirchhoff",
+                        choices=("saint_venant_kirchhoff", "neo_hookean", "linear")),
+        "density": Key("float", required=True, check=_pos, expected="a positive density in kg/m^3"),
+        "youngs_modulus": Key("float", required=True, check=_pos, expected="a positive modulus in Pa"),
+        "poisson_ratio": Key("float", required=True, check=lambda n: -1.0 < n < 0.5,
+                             expected="a Poisson ratio in (-1, 0.5)"),
+        "damping_ratio": Key("float", 0.0, check=lambda z: 0 <= z < 1, expected="a ratio in [0, 1)"),
+        "integrator": Key("str", "newmark", choices=("newmark", "wilson")),
+        "wilson_theta": Key("float", 1.4, check=lambda t: 1.37 <= t <= 2.0,
+                            expected="theta in [1.37, 2] (unconditionally stable range)"),
+        "newton_tol": Key("float", 1e-9, check=_pos, expected="a positive relative tolerance"),
+        "newton_max_iter": Key("int", 25, check=lambda n: n >= 1, expected="an integer >= 1"),
+        "geometry": Key("table"),
+        "load": Key("table"),
+    },
+    "structure.geometry": {
+        "lower": Key("vec2"),
+        "upper": Key("vec2"),
+        "cells": Key("intvec2", (4, 30)),
+        "degree": Key("int", 2, choices=(1, 2)),
+        "clamped": Key("strlist", ("top",)),
+        "mesh": Key("str"),
+    },
+    "structure.load": {
+        "edge": Key("str", required=True, choices=("left", "right", "top", "bottom")),
+        "traction": Key("vec2", required=True),
+        "ramp_time": Key("float", 0.0, check=_nonneg, expected="a time >= 0 in s"),
+    },
+    "coupling": {
+        "layer_depth": Key("float", check=_pos, expected="a positive depth in m"),
+        "friction": Key("float", 0.0, check=_nonneg, expected="a friction constant >= 0"),
+        "max_active_set_iter": Key("int", 20, check=lambda n: n >= 1, expected="an integer >= 1"),
+        "taylor_correction": Key("bool", True),
+    },
+    "probe": {
+        "name": Key("str", required=True),
+        "quantity": Key("str", required=True,
+                        choices=("displacement", "velocity", "water_level", "pressure")),
+        "point": Key("points1", required=True),
+        "component": Key("str", "x", choices=("x", "y")),
+    },
+}
+
+TOP_LEVEL = ("run", "gravity", "fluid", "wall", "structure", "coupling", "probe")
+ARRAY_TABLES = {"fluid.block", "wall", "structure.load", "probe"}
+EDGES = ("left", "right", "top", "bottom")
+
+
+# --------------------------------------------------------------------------
+# The validated case as dataclasses
+# --------------------------------------------------------------------------
+@dataclass
+class RunConfig:
+    end_time: float
+    dt: float | None
+    output_every: float
+    frames_every: float | None
+    analysis: str
+    load_steps: int
+    cfl: float
+    checkpoint_every: int
+    checkpoint_seconds: float
+    max_speed: float | None
+    threads: int
+
+
+@dataclass
+class Block:
+    lower: tuple[float, float]
+    upper: tuple[float, float]
+
+
+@dataclass
+class FluidConfig:
+    density: float
+    sound_speed: float
+    spacing: float
+    smoothing_ratio: float
+    gamma: float
+    alpha: float
+    beta: float
+    xsph: float
+    blocks: list[Block]
+
+    @property
+    def h(self) -> float:
+        """Smoothing length h = smoothing_ratio * spacing."""
+        return self.smoothing_ratio * self.spacing
+
+    @property
+    def particle_mass(self) -> float:
+        """m = rho0 dx^2 per unit width (2D)."""
+        return self.density * self.spacing ** 2
+
+
+@dataclass
+class Wall:
+    points: list[tuple[float, float]]
+
+
+@dataclass
+class Load:
+    edge: str
+    traction: tuple[float, float]
+    ramp_time: float
+
+
+@dataclass
+class Geometry:
+    lower: tuple[float, float] | None
+    upper: tuple[float, float] | None
+    cells: tuple[int, int]
+    degree: int
+    clamped: tuple[str, ...]
+    mesh: str | None             # absolute path to a .geo/.msh file, or None for the rectangle
+
+
+@dataclass
+class StructureConfig:
+    material: str
+    density: float
+    youngs_modulus: float
+    poisson_ratio: float
+    damping_ratio: float
+    integrator: str
+    wilson_theta: float
+    newton_tol: float
+    newton_max_iter: int
+    geometry: Geometry
+    loads: list[Load]
+
+
+@dataclass
+class CouplingConfig:
+    layer_depth: float | None    # None: the default of Eq. 21, chosen by fsi.coupling.ssosd
+    friction: float
+    max_active_set_iter: int
+    taylor_correction: bool
+
+
+@dataclass
+class Probe:
+    name: str
+    quantity: str
+    point: tuple[float, ...]     # (x, y), or (x,) for water_level
+    component: str
+
+
+@dataclass
+class Case:
+    run: RunConfig
+    gravity: tuple[float, float]
+    fluid: FluidConfig | None
+    walls: list[Wall]
+    structure: StructureConfig | None
+    coupling: CouplingConfig | None
+    probes: list[Probe]
+    source: str = ""             # path of the TOML file
+    raw: dict = field(default_factory=dict)   # the validated TOML tree, overrides applied
+
+    @property
+    def coupled(self) -> bool:
+        return self.fluid is not None and self.structure is not None
+
+
+# --------------------------------------------------------------------------
+# Reading and overriding
+# --------------------------------------------------------------------------
+def read_toml(path: str) -> dict:
+    if not os.path.isfile(path):
+        raise CaseError("case file", path, "an existing TOML file")
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise CaseError("case file", path, "valid TOML", f"syntax error: {err}") from None
+
+
+def parse_override(text: str) -> tuple[list, Any]:
+    """``KEY=VALUE`` with VALUE in TOML syntax; a bare word is taken as a string.
+    KEY is dotted; an integer part indexes an array of tables (``probe.0.point``)."""
+    if "=" not in text:
+        raise CaseError("--set", text, "KEY=VALUE")
+    key, value = text.split("=", 1)
+    key = key.strip()
+    try:
+        val = tomllib.loads(f"v = {value.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        val = value.strip()
+    parts = [int(p) if p.isdigit() else p for p in key.split(".")]
+    if not key or any(p == "" for p in parts):
+        raise CaseError("--set", text, "a dotted key such as fluid.spacing")
+    return parts, val
+
+
+def apply_overrides(tree: dict, overrides: list[str]) -> dict:
+    for text in overrides or []:
+        parts, val = parse_override(text)
+        node = tree
+        for i, p in enumerate(parts[:-1]):
+            nxt = parts[i + 1]
+            if isinstance(p, int):
+                if not isinstance(node, list) or p >= len(node):
+                    raise CaseError("--set", text, "an index of an existing array entry")
+                node = node[p]
+            else:
+                if not isinstance(node, dict):
+                    raise CaseError("--set", text, "a key inside a table")
+                node = node.setdefault(p, [] if isinstance(nxt, int) else {})
+        last = parts[-1]
+        if isinstance(last, int) or not isinstance(node, dict):
+            raise CaseError("--set", text, "KEY=VALUE whose last part is a key name")
+        node[last] = val
+    return tree
+
+
+# --------------------------------------------------------------------------
+# Validation
+# --------------------------------------------------------------------------
+def _is_num(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _convert(path: str, key: Key, v: Any):
+    k = key.kind
+    if k == "float":
+        if not _is_num(v):
+            raise CaseError(path, v, key.expected or "a number")
+        v = float(v)
+        if not math.isfinite(v):
+            raise CaseError(path, v, key.expected or "a finite number")
+    elif k == "int":
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise CaseError(path, v, key.expected or "an integer")
+    elif k == "str":
+        if not isinstance(v, str):
+            raise CaseError(path, v, "a string" + (f", one of {list(key.choices)}" if key.choices else ""))
+    elif k == "bool":
+        if not isinstance(v, bool):
+            raise CaseError(path, v, "true or false")
+    elif k == "vec2":
+        if not (isinstance(v, list) and len(v) == 2 and all(_is_num(x) for x in v)):
+            raise CaseError(path, v, "a pair of numbers [x, y]")
+        v = (float(v[0]), float(v[1]))
+    elif k == "intvec2":
+        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, int) and not isinstance(x, bool) for x in v)):
+            raise CaseError(path, v, "a pair of integers [nx, ny]")
+        v = (v[0], v[1])
+    elif k == "points1":
+        if not (isinstance(v, list) and len(v) in (1, 2) and all(_is_num(x) for x in v)):
+            raise CaseError(path, v, "a point [x, y] (or [x] for water_level)")
+        v = tuple(float(x) for x in v)
+    elif k == "points":
+        ok = isinstance(v, list) and len(v) >= 2 and all(
+            isinstance(p, list) and len(p) == 2 and all(_is_num(x) for x in p) for p in v)
+        if not ok:
+            raise CaseError(path, v, "a polyline of at least two points [[x, y], ...]")
+        v = [(float(p[0]), float(p[1])) for p in v]
+    elif k == "strlist":
+        if isinstance(v, str):
+            v = [v]
+        if not (isinstance(v, list) and all(isinstance(s, str) for s in v)):
+            raise CaseError(path, v, "a list of strings")
+        v = tuple(v)
+    if key.choices and v not in key.choices:
+        raise CaseError(path, v, f"one of {list(key.choices)}")
+    if key.check is not None and not key.check(v):
+        raise CaseError(path, v, key.expected)
+    return v
+
+
+def _section(tree: Any, name: str, label: str) -> dict:
+    """Validate one table against SCHEMA[name]; return a dict with defaults."""
+    if not isinstance(tree, dict):
+        raise CaseError(label, tree, "a table")
+    schema = SCHEMA[name]
+    for k in tree:
+        if k not in schema:
+            near = difflib.get_close_matches(k, list(schema), n=1)
+            hint = f"did you mean '{label}.{near[0]}'?" if near else f"known keys: {', '.join(schema)}"
+            raise CaseError(f"{label}.{k}", tree[k], f"a known key of [{label}]", hint)
+    out = {}
+    for k, key in schema.items():
+        if key.kind == "table":
+            continue
+        if k in tree:
+            out[k] = _convert(f"{label}.{k}", key, tree[k])
+        elif key.required:
+            raise CaseError(f"{label}.{k}", None, "a value (this key is required)")
+        else:
+            out[k] = key.default
+    return out
+
+
+def _array(tree: Any, name: str, label: str, required: bool = False) -> list[dict]:
+    if tree is None:
+        if required:
+            raise CaseError(label, None, f"at least one [[{label}]] table")
+        return []
+    if isinstance(tree, dict):
+        tree = [tree]
+    if not isinstance(tree, list) or not tree and required:
+        raise CaseError(label, tree, f"at least one [[{label}]] table")
+    return [_section(t, name, f"{label}[{i}]") for i, t in enumerate(tree)]
+
+
+def validate(tree: dict, source: str = "") -> Case:
+    """The whole check of a case tree; returns the :class:`Case` or raises."""
+    base = os.path.dirname(os.path.abspath(source)) if source else os.getcwd()
+    for k in tree:
+        if k not in TOP_LEVEL:
+            near = difflib.get_close_matches(k, TOP_LEVEL, n=1)
+            hint = f"did you mean [{near[0]}]?" if near else f"known sections: {', '.join(TOP_LEVEL)}"
+            raise CaseError(k, "section" if isinstance(tree[k], dict) else tree[k], "a known section", hint)
+    if "run" not in tree:
+        raise CaseError("run", None, "a [run] section with end_time")
+    r = _section(tree["run"], "run", "run")
+    if r["output_every"] is None:
+        r["output_every"] = r["end_time"] / 200.0
+    run = RunConfig(**r)
+    gravity = _section(tree.get("gravity", {}), "gravity", "gravity")["g"] if "gravity" in tree else (0.0, 0.0)
+
+    fluid = None
+    if "fluid" in tree:
+        f = _section(tree["fluid"], "fluid", "fluid")
+        visc = _section(tree["fluid"].get("viscosity", {}), "fluid.viscosity", "fluid.viscosity")
+        blocks = []
+        for i, b in enumerate(_array(tree["fluid"].get("block"), "fluid.block", "fluid.block", required=True)):
+            lo, up = b["lower"], b["upper"]
+            if not (up[0] > lo[0] and up[1] > lo[1]):
+                raise CaseError(f"fluid.block[{i}].upper", list(up), f"a corner above and right of lower {list(lo)}")
+            if min(up[0] - lo[0], up[1] - lo[1]) < f["spacing"]:
+                raise CaseError(f"fluid.block[{i}]", [list(lo), list(up)],
+                                f"a rectangle at least one spacing ({f['spacing']} m) wide and high")
+            blocks.append(Block(lo, up))
+        fluid = FluidConfig(density=f["density"], sound_speed=f["sound_speed"], spacing=f["spacing"],
+                            smoothing_ratio=f["smoothing_ratio"], gamma=f["gamma"],
+                            alpha=visc["alpha"], beta=visc["beta"], xsph=f["xsph"], blocks=blocks)
+
+    walls = [Wall(w["points"]) for w in _array(tree.get("wall"), "wall", "wall")]
+    for i, w in enumerate(walls):
+        for a, b in zip(w.points[:-1], w.points[1:]):
+            if a == b:
+                raise CaseError(f"wall[{i}].points", [list(p) for p in w.points], "no two equal consecutive points")
+
+    structure = None
+    if "structure" in tree:
+        s = _section(tree["structure"], "structure", "structure")
+        g = _section(tree["structure"].get("geometry", {}), "structure.geometry", "structure.geometry")
+        if g["mesh"] is not None:
+            path = g["mesh"] if os.path.isabs(g["mesh"]) else _find_mesh(g["mesh"], base)
+            g["mesh"] = path
+            _check_mesh_file(path, g["mesh"])
+        else:
+            for k in ("lower", "upper"):
+                if g[k] is None:
+                    raise CaseError(f"structure.geometry.{k}", None, "a corner [x, y] (or give structure.geometry.mesh)")
+            lo, up = g["lower"], g["upper"]
+            if not (up[0] > lo[0] and up[1] > lo[1]):
+                raise CaseError("structure.geometry.upper", list(up), f"a corner above and right of lower {list(lo)}")
+            if min(g["cells"]) < 1:
+                raise CaseError("structure.geometry.cells", list(g["cells"]), "at least one cell in each direction")
+        for e in g["clamped"]:
+            if e not in EDGES:
+                raise CaseError("structure.geometry.clamped", list(g["clamped"]), f"edges among {list(EDGES)}")
+        loads = [Load(**ld) for ld in _array(tree["structure"].get("load"), "structure.load", "structure.load")]
+        structure = StructureConfig(geometry=Geometry(**g), loads=loads, **s)
+        if run.analysis == "static" and fluid is not None:
+            raise CaseError("run.analysis", "static", "'dynamic' when the scene has a fluid")
+
+    coupling = None
+    if fluid is not None and structure is not None:
+        coupling = CouplingConfig(**_section(tree.get("coupling", {}), "coupling", "coupling"))
+    elif "coupling" in tree:
+        _section(tree["coupling"], "coupling", "coupling")   # still reject unknown keys
+
+    probes = [Probe(**p) for p in _array(tree.get("probe"), "probe", "probe")]
+    names = set()
+    for i, p in enumerate(probes):
+        if not p.name.replace("_", "").isalnum() or p.name == "time":
+            raise CaseError(f"probe[{i}].name", p.name, "an identifier (letters, digits, _) other than 'time'")
+        if p.name in names:
+            raise CaseError(f"probe[{i}].name", p.name, "a name not used by another probe")
+        names.add(p.name)
+        if p.quantity in ("displacement", "velocity") and structure is None:
+            raise CaseError(f"probe[{i}].quantity", p.quantity, "a fluid quantity: this scene has no [structure]")
+        if p.quantity in ("water_level", "pressure") and fluid is None:
+            raise CaseError(f"probe[{i}].quantity", p.quantity, "a structure quantity: this scene has no [fluid]")
+        if p.quantity != "water_level" and len(p.point) != 2:
+            raise CaseError(f"probe[{i}].point", list(p.point), "a point [x, y]")
+
+    if fluid is None and structure is None:
+        raise CaseError("case", source or "<tree>", "a [fluid] section, a [structure] section, or both")
+
+    case = Case(run=run, gravity=tuple(gravity), fluid=fluid, walls=walls, structure=structure,
+                coupling=coupling, probes=probes, source=source, raw=tree)
+    from fsi import scene_checks                     # geometric consistency (fluid vs walls vs structure)
+    scene_checks.check(case)
+    return case
+
+
+def _find_mesh(rel: str, base: str) -> str:
+    for root in (base, os.getcwd(), os.path.dirname(base)):
+        p = os.path.join(root, rel)
+        if os.path.isfile(p):
+            return os.path.abspath(p)
+    return os.path.abspath(os.path.join(base, rel))
+
+
+def _check_mesh_file(path: str, given: str):
+    if not os.path.isfile(path):
+        raise CaseError("structure.geometry.mesh", given, "an existing gmsh .geo or .msh file")
+    if not path.endswith((".geo", ".msh")):
+        raise CaseError("structure.geometry.mesh", given, "a gmsh file ending in .geo or .msh")
+    if path.endswith(".geo"):
+        text = open(path, errors="replace").read()
+        if "Recombine" not in text and "Quad" not in text:
+            raise CaseError("structure.geometry.mesh", given,
+                            "a mesh of quadrilaterals (the .geo has no 'Recombine' or quad setting)")
+
+
+def load(path: str, overrides: list[str] | None = None) -> Case:
+    """Read, override and validate a case file."""
+    tree = read_toml(path)
+    tree = apply_overrides(tree, overrides or [])
+    return validate(tree, source=path)

@@ -1,0 +1,91 @@
+"""Geometric consistency of a scene, checked before any work.
+
+Pure geometry on the validated dataclasses (no SPH, no dolfinx):
+
+* every fluid block lies inside the region the walls enclose (a block corner
+  on the far side of every wall, or outside the walls' bounding box, is "fluid
+  outside every wall");
+* no fluid block overlaps the structure's reference rectangle;
+* no wall segment crosses the structure's reference rectangle (touching a
+  clamped edge is allowed: that is how a gate hangs from a wall);
+* a structure thinner than the particle spacing draws a warning (a particle
+  could straddle it in one step; contact still forbids passage).
+"""
+from __future__ import annotations
+
+import warnings
+
+from fsi.case import Case, CaseError
+
+_EPS = 1e-12
+
+
+def _bbox_of_walls(case: Case):
+    xs = [p[0] for w in case.walls for p in w.points]
+    ys = [p[1] for w in case.walls for p in w.points]
+    return min(xs), max(xs), min(ys), max(ys)
+
+
+def _rect_overlap(a_lo, a_up, b_lo, b_up, tol=1e-12) -> bool:
+    """Open-interior overlap of two axis-aligned rectangles."""
+    return (min(a_up[0], b_up[0]) - max(a_lo[0], b_lo[0]) > tol
+            and min(a_up[1], b_up[1]) - max(a_lo[1], b_lo[1]) > tol)
+
+
+def _segment_crosses_rect_interior(a, b, lo, up) -> bool:
+    """Liang–Barsky clip of segment a-b against the open rectangle (lo, up)."""
+    t0, t1 = 0.0, 1.0
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    for p, q in ((-dx, a[0] - lo[0]), (dx, up[0] - a[0]), (-dy, a[1] - lo[1]), (dy, up[1] - a[1])):
+        if abs(p) < _EPS:
+            if q <= 1e-12:          # parallel and outside or on the boundary line
+                return False
+            continue
+        r = q / p
+        if p < 0:
+            t0 = max(t0, r)
+        else:
+            t1 = min(t1, r)
+        if t0 >= t1:
+            return False
+    return t1 - t0 > 1e-9
+
+
+def check(case: Case) -> None:
+    f, s = case.fluid, case.structure
+    if f is not None and case.walls:
+        x0, x1, y0, y1 = _bbox_of_walls(case)
+        tol = 0.5 * f.spacing
+        for i, b in enumerate(f.blocks):
+            if b.lower[0] < x0 - tol or b.upper[0] > x1 + tol or b.lower[1] < y0 - tol:
+                raise CaseError(f"fluid.block[{i}]", [list(b.lower), list(b.upper)],
+                                f"a block inside the walls (walls span x in [{x0}, {x1}], y from {y0})",
+                                "fluid outside every wall")
+        for i, b in enumerate(f.blocks):
+            # each block corner must not be separated from the tank by a wall segment it crosses:
+            # the block interior may not be cut by any wall segment.
+            for j, w in enumerate(case.walls):
+                for a, c in zip(w.points[:-1], w.points[1:]):
+                    if _segment_crosses_rect_interior(a, c, b.lower, b.upper):
+                        raise CaseError(f"wall[{j}].points", [list(p) for p in w.points],
+                                        f"walls that do not cut through fluid.block[{i}]")
+    elif f is not None and not case.walls:
+        warnings.warn("the scene has fluid but no [[wall]]: the fluid falls freely", stacklevel=2)
+    if s is None or s.geometry.mesh is not None:
+        return
+    lo, up = s.geometry.lower, s.geometry.upper
+    if f is not None:
+        for i, b in enumerate(f.blocks):
+            if _rect_overlap(b.lower, b.upper, lo, up):
+                raise CaseError(f"fluid.block[{i}]", [list(b.lower), list(b.upper)],
+                                f"fluid that does not overlap the structure [{list(lo)}, {list(up)}]")
+        thick = min(up[0] - lo[0], up[1] - lo[1])
+        if thick < f.spacing:
+            warnings.warn(f"structure thickness {thick} m is below fluid.spacing {f.spacing} m: "
+                          "resolve the structure with at least one particle spacing", stacklevel=2)
+    for j, w in enumerate(case.walls):
+        for a, c in zip(w.points[:-1], w.points[1:]):
+            if _segment_crosses_rect_interior(a, c, lo, up):
+                raise CaseError(f"wall[{j}].points", [list(p) for p in w.points],
+                                f"walls that do not cross the structure [{list(lo)}, {list(up)}]",
+                                "a structure crossing a wall")

@@ -318,13 +318,13 @@ def _convert(path: str, key: Key, v: Any):
     k = key.kind
     if k == "float":
         if not _is_num(v):
-            raise CaseError(path, v, key.expected or "a number")
+            raise CaseError(path, v, f"a number ({key.expected})" if key.expected else "a number")
         v = float(v)
         if not math.isfinite(v):
             raise CaseError(path, v, key.expected or "a finite number")
     elif k == "int":
         if isinstance(v, bool) or not isinstance(v, int):
-            raise CaseError(path, v, key.expected or "an integer")
+            raise CaseError(path, v, f"an integer ({key.expected})" if key.expected else "an integer")
     elif k == "str":
         if not isinstance(v, str):
             raise CaseError(path, v, "a string" + (f", one of {list(key.choices)}" if key.choices else ""))
@@ -441,9 +441,9 @@ def validate(tree: dict, source: str = "") -> Case:
         s = _section(tree["structure"], "structure", "structure")
         g = _section(tree["structure"].get("geometry", {}), "structure.geometry", "structure.geometry")
         if g["mesh"] is not None:
-            path = g["mesh"] if os.path.isabs(g["mesh"]) else _find_mesh(g["mesh"], base)
-            g["mesh"] = path
-            _check_mesh_file(path, g["mesh"])
+            given = g["mesh"]
+            g["mesh"] = given if os.path.isabs(given) else _find_mesh(given, base)
+            _check_mesh_file(g["mesh"], given)
         else:
             for k in ("lower", "upper"):
                 if g[k] is None:
@@ -506,7 +506,8 @@ def _check_mesh_file(path: str, given: str):
     if not path.endswith((".geo", ".msh")):
         raise CaseError("structure.geometry.mesh", given, "a gmsh file ending in .geo or .msh")
     if path.endswith(".geo"):
-        text = open(path, errors="replace").read()
+        with open(path, errors="replace") as fh:
+            text = fh.read()
         if "Recombine" not in text and "Quad" not in text:
             raise CaseError("structure.geometry.mesh", given,
                             "a mesh of quadrilaterals (the .geo has no 'Recombine' or quad setting)")

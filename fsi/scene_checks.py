@@ -80,8 +80,8 @@ def check(case: Case) -> None:
                 raise CaseError(f"fluid.block[{i}]", [list(b.lower), list(b.upper)],
                                 f"fluid that does not overlap the structure [{list(lo)}, {list(up)}]")
         thick = min(up[0] - lo[0], up[1] - lo[1])
-        if thick < f.spacing:
-            warnings.warn(f"structure thickness {thick} m is below fluid.spacing {f.spacing} m: "
+        if thick < f.spacing * (1 - 1e-9):
+            warnings.warn(f"structure thickness {thick:.4g} m is below fluid.spacing {f.spacing} m: "
                           "resolve the structure with at least one particle spacing", stacklevel=2)
     for j, w in enumerate(case.walls):
         for a, c in zip(w.points[:-1], w.points[1:]):

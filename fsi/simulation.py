@@ -1,0 +1,315 @@
+"""The time loop, read as the paper's algorithm.
+
+One coupled step (DESIGN.md):
+
+1. **SPH step** — the fluid particles move from t to t+Δt (Eq. 5–11, mirror walls);
+2. **contact detection** — particles in the layer of depth |d| in front of the deformed
+   wetted surface, or inside the structure (Eq. 15–21);
+3. **coupled solve** — Eq. 14: structure tangent + particle masses 2m/Δt² + contact rows,
+   Newton with an active set, one MUMPS factorisation per iteration;
+4. **update** — structure state (Newmark / Wilson-θ), relocated particles (A13–A16, Eq. 22);
+5. **output** — probes.csv, frames, checkpoint, progress.
+
+A scene without a structure does 1 and 5; without fluid it steps the structure alone
+(2–4 reduce to the structure's own Newton).  What a scene lacks is neither imported nor
+built: the solver modules are imported inside the builders below.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import time
+import warnings
+
+import numpy as np
+
+from fsi.case import Case, CaseError
+from fsi.errors import RunFailure
+from fsi.output import checkpoint
+from fsi.output.probes import ProbeWriter
+from fsi.output.summary import Progress, write_summary
+
+
+def _build_fluid(case: Case, comm):
+    from fsi.sph.solver import FluidSolver
+    return FluidSolver(case.fluid, case.walls, case.gravity, comm, threads=case.run.threads)
+
+
+def _build_structure(case: Case, comm):
+    from fsi.structure.solver import StructureSolver
+    return StructureSolver(case.structure, case.gravity, comm, analysis=case.run.analysis)
+
+
+def _build_coupler(case: Case, structure, fluid, comm, dt):
+    from fsi.coupling.coupler import Coupler
+    return Coupler(case.coupling, structure, fluid, comm, dt)
+
+
+class Simulation:
+    """Builds the scene's parts and runs the time loop, writing into ``outdir``."""
+
+    def __init__(self, case: Case, comm, outdir: str):
+        self.case, self.comm, self.outdir = case, comm, outdir
+        self.rank, self.size = comm.Get_rank(), comm.Get_size()
+        self.fluid = _build_fluid(case, comm) if case.fluid is not None else None
+        self.structure = _build_structure(case, comm) if case.structure is not None else None
+        self.dt = self._time_step()
+        self.coupler = (_build_coupler(case, self.structure, self.fluid, comm, self.dt)
+                        if case.coupled else None)
+        self.t, self.steps = 0.0, 0
+        self.n_out = self.n_frame = 0
+        self.wall_before = 0.0            # wall seconds of earlier segments of a resumed run
+        self.max_penetration = 0.0
+        self.momentum_imbalance = 0.0
+        self.newton_total = 0
+        self.stop_requested = False
+        self.speed_bound = case.run.max_speed or (case.fluid.sound_speed if case.fluid else math.inf)
+
+    # ------------------------------------------------------------------ set-up
+    def _time_step(self) -> float:
+        run = self.case.run
+        if run.analysis == "static":
+            return 1.0 / run.load_steps
+        if self.fluid is not None:
+            stable = self.fluid.stable_dt(run.cfl)
+            if run.dt is None:
+                return stable
+            if run.dt > stable * (1 + 1e-9) and self.rank == 0:
+                warnings.warn(f"run.dt = {run.dt:.4g} s is above the stable step {stable:.4g} s "
+                              f"(CFL {run.cfl}); the run may blow up", stacklevel=2)
+            return run.dt
+        if run.dt is not None:
+            return run.dt
+        # structure alone: 50 steps per period of the highest of the first two modes
+        f2 = max(self.structure.natural_frequencies)
+        return min(run.output_every, 1.0 / (50.0 * f2))
+
+    def probe_values(self) -> list[float]:
+        vals = []
+        for p in self.case.probes:
+            if p.quantity in ("displacement", "velocity"):
+                vals.append(self.structure.probe(p.point, p.quantity, p.component))
+            else:
+                vals.append(self.fluid.probe(p))
+        return vals
+
+    # ------------------------------------------------------------------ one step
+    def step(self) -> None:
+        dt, t_new = self.dt, self.t + self.dt
+        if self.fluid is not None:
+            self.fluid.step(dt)                               # 1. SPH step
+        if self.coupler is not None:
+            stats = self.coupler.step(dt, t_new)              # 2.-4. detect, coupled solve, update
+            self.max_penetration = max(self.max_penetration, stats.get("max_penetration", 0.0))
+            self.momentum_imbalance = max(self.momentum_imbalance, stats.get("momentum_imbalance", 0.0))
+            self.newton_total += stats.get("newton_iterations", 0)
+        elif self.structure is not None:
+            info = self.structure.step(dt, t_new)             # structure alone: its own Newton
+            self.newton_total += info.get("newton_iterations", 0)
+        self.t, self.steps = t_new, self.steps + 1
+        self._check_health()
+
+    def _check_health(self) -> None:
+        """Stop within one step of a blow-up: NaN, a particle faster than the bound
+        (``run.max_speed``, default c0: beyond it the weakly compressible assumption is void),
+        a particle deep inside the structure."""
+        bad = 0.0
+        where = ""
+        if self.fluid is not None and len(self.fluid.v):
+            sp = np.sqrt(np.einsum("ij,ij->i", self.fluid.v, self.fluid.v))
+            finite = np.isfinite(sp).all() and np.isfinite(self.fluid.x).all() and np.isfinite(self.fluid.rho).all()
+            if not finite:
+                bad, where = 2.0, "NaN in the fluid state"
+            elif sp.max() > self.speed_bound:
+                i = int(sp.argmax())
+                bad = 1.0
+                where = (f"fluid particle speed {sp[i]:.3g} m/s above the bound {self.speed_bound:.3g} m/s "
+                         f"at x = ({self.fluid.x[i, 0]:.4g}, {self.fluid.x[i, 1]:.4g})")
+        flag = self.comm.allreduce(bad, op=_max_op())
+        if flag > 0:
+            msgs = self.comm.allgather(where)
+            raise RunFailure(next(m for m in msgs if m), time=self.t)
+        if self.coupler is not None and self.case.fluid is not None:
+            if self.max_penetration > 0.5 * self.case.fluid.spacing:
+                raise RunFailure(f"a fluid particle {self.max_penetration:.3g} m inside the structure "
+                                 f"(more than half a spacing)", time=self.t)
+
+    # ------------------------------------------------------------------ output
+    def _output(self, probes: ProbeWriter, force: bool = False) -> None:
+        run = self.case.run
+        eps = 1e-9 * self.dt
+        while self.t >= self.n_out * run.output_every - eps or force:
+            probes.write(self.t, self.probe_values())
+            self.n_out = max(self.n_out + 1, int(math.floor((self.t + eps) / run.output_every)) + 1)
+            force = False
+        if run.frames_every and self.t >= self.n_frame * run.frames_every - eps:
+            self.write_frame()
+            self.n_frame = int(math.floor((self.t + eps) / run.frames_every)) + 1
+
+    def write_frame(self) -> None:
+        fdir = os.path.join(self.outdir, "frames")
+        if self.rank == 0:
+            os.makedirs(fdir, exist_ok=True)
+        self.comm.Barrier()
+        if self.fluid is not None:
+            self.fluid.write_frame(self.t, fdir)
+        if self.structure is not None:
+            self.structure.write_frame(self.t, fdir)
+        try:
+            from fsi.output.plots import snapshot_png
+            snapshot_png(self, os.path.join(fdir, f"frame_{self.n_frame:05d}.png"))
+        except ImportError:
+            pass
+
+    def timings(self) -> dict:
+        out = {"sph_seconds": 0.0, "structure_seconds": 0.0, "coupling_seconds": 0.0}
+        if self.fluid is not None:
+            out["sph_seconds"] = float(self.fluid.timings.get("sph", 0.0))
+        if self.structure is not None:
+            out["structure_seconds"] = float(sum(self.structure.timings.values()))
+        if self.coupler is not None:
+            ct = self.coupler.stats.get("timings", {})
+            out["coupling_seconds"] = float(ct.get("coupling", 0.0))
+        return out
+
+    def summary(self, status: str, wall: float, error: str | None = None) -> dict:
+        s = {
+            "status": status,
+            "steps": self.steps,
+            "time": self.t,
+            "dt": self.dt,
+            "wall_seconds": wall,
+            "fluid_particles": int(self.fluid.n_global) if self.fluid is not None else 0,
+            "structure_dofs": int(self.structure.ndofs) if self.structure is not None else 0,
+            "ranks": self.size,
+            "max_penetration": self.max_penetration,
+            "momentum_imbalance": self.momentum_imbalance,
+            "newton_iterations_per_step": self.newton_total / max(self.steps, 1),
+        }
+        s.update(self.timings())
+        if self.structure is not None:
+            s["natural_frequencies_hz"] = list(self.structure.natural_frequencies)
+            s["rayleigh"] = list(self.structure.rayleigh)
+        if self.coupler is not None:
+            s["layer_depth"] = getattr(self.coupler, "layer_depth", None)
+            s["contacts_mean"] = self.coupler.stats.get("contacts_mean", None)
+        if error:
+            s["error"] = error
+        return s
+
+    # ------------------------------------------------------------------ checkpoint
+    def save_checkpoint(self, probes: ProbeWriter, wall: float) -> None:
+        nbytes = probes.flush()
+        nbytes = self.comm.bcast(nbytes, root=0)
+        meta = {"t": self.t, "steps": self.steps, "n_out": self.n_out, "n_frame": self.n_frame,
+                "dt": self.dt, "probes_bytes": nbytes, "wall": wall,
+                "max_penetration": self.max_penetration, "momentum_imbalance": self.momentum_imbalance,
+                "newton_total": self.newton_total, "ranks": self.size}
+        parts = {}
+        if self.fluid is not None:
+            parts["fluid"] = self.fluid.get_state()
+        if self.structure is not None:
+            parts["structure"] = self.structure.get_state()
+        if self.coupler is not None and hasattr(self.coupler, "get_state"):
+            parts["coupling"] = self.coupler.get_state()
+        checkpoint.write(self.outdir, self.rank, meta, parts)
+        self.comm.Barrier()
+
+    def load_checkpoint(self) -> int:
+        meta, parts = checkpoint.read(self.outdir, self.rank)
+        if meta["ranks"] != self.size:
+            raise CaseError("--resume", self.outdir, f"a resume on {meta['ranks']} rank(s), as the run was started")
+        self.t, self.steps, self.n_out, self.n_frame = meta["t"], meta["steps"], meta["n_out"], meta["n_frame"]
+        self.dt = meta["dt"]
+        self.wall_before = meta["wall"]
+        self.max_penetration, self.momentum_imbalance = meta["max_penetration"], meta["momentum_imbalance"]
+        self.newton_total = meta["newton_total"]
+        if self.fluid is not None:
+            self.fluid.set_state(parts["fluid"])
+        if self.structure is not None:
+            self.structure.set_state(parts["structure"])
+        if self.coupler is not None and "coupling" in parts:
+            self.coupler.set_state(parts["coupling"])
+        return meta["probes_bytes"]
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, resume: bool = False) -> dict:
+        case, run = self.case, self.case.run
+        root = self.rank == 0
+        resume_bytes = self.load_checkpoint() if resume else None
+        probes = ProbeWriter(os.path.join(self.outdir, "probes.csv"), [p.name for p in case.probes],
+                             active=root, resume_bytes=resume_bytes)
+        summary_path = os.path.join(self.outdir, "summary.json")
+        progress = Progress(run.end_time, active=root)
+        start = time.perf_counter()
+        last_ckpt_wall, last_ckpt_step = start, self.steps
+        self._install_sigint()
+        status, error = "ok", None
+
+        def wall():
+            return self.wall_before + time.perf_counter() - start
+
+        try:
+            if run.analysis == "static":
+                self._run_static(probes)
+            else:
+                if not resume:
+                    self._output(probes, force=True)
+                end = run.end_time - 1e-9 * self.dt
+                while self.t < end:
+                    self.step()
+                    self._output(probes)
+                    progress.update(self.t, self.steps)
+                    now = time.perf_counter()
+                    due = ((run.checkpoint_every and self.steps - last_ckpt_step >= run.checkpoint_every)
+                           or now - last_ckpt_wall >= run.checkpoint_seconds)
+                    due = self.comm.allreduce(int(bool(due)), op=_max_op())
+                    stop = self.comm.allreduce(int(self.stop_requested), op=_max_op())
+                    if due or stop:
+                        self.save_checkpoint(probes, wall())
+                        if root:
+                            write_summary(summary_path, self.summary("running", wall()))
+                        last_ckpt_wall, last_ckpt_step = time.perf_counter(), self.steps
+                    if stop:
+                        status, error = "interrupted", f"stopped by the user at t = {self.t:.6g} s; resume with --resume"
+                        break
+        except RunFailure as err:
+            status, error = "failed", str(err)
+        finally:
+            progress.close()
+            probes.close()
+        s = self.summary(status, wall(), error)
+        if root:
+            write_summary(summary_path, s)
+        return s
+
+    def _run_static(self, probes: ProbeWriter) -> None:
+        """Static analysis: load stepping with Newton; a probes row per load step
+        (the ``time`` column holds the load factor)."""
+        info = self.structure.solve_static(self.case.run.load_steps,
+                                           callback=lambda lam: probes.write(lam, self.probe_values()))
+        self.steps = self.case.run.load_steps
+        self.t = 1.0
+        self.newton_total = int(info.get("newton_iterations", 0)) if isinstance(info, dict) else 0
+
+    def _install_sigint(self) -> None:
+        """Ctrl-C: finish the step, write a checkpoint, stop cleanly."""
+        if not hasattr(signal, "SIGINT") or sys.platform == "win32":
+            return
+
+        def handler(signum, frame):
+            if self.stop_requested:          # a second Ctrl-C: stop at once
+                raise KeyboardInterrupt
+            self.stop_requested = True
+        try:
+            signal.signal(signal.SIGINT, handler)
+            signal.signal(signal.SIGTERM, handler)
+        except ValueError:                   # not the main thread
+            pass
+
+
+def _max_op():
+    from mpi4py import MPI
+    return MPI.MAX

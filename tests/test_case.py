@@ -1,0 +1,159 @@
+"""Bad input: every class stops before any work with exit code 2, one message naming the
+key, the value and what was expected, and no result files (issues 2 and 5)."""
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from fsi import case as fcase
+from fsi.run import RESULT_FILES, main
+from conftest import run_fsi
+
+STRUCTURE = """
+[run]
+end_time = 0.01
+dt = 1.0e-3
+
+[gravity]
+g = [0.0, -9.81]
+
+[structure]
+material = "saint_venant_kirchhoff"
+density = 1100.0
+youngs_modulus = 10.0e6
+poisson_ratio = 0.4
+
+[structure.geometry]
+lower = [0.1, 0.0]
+upper = [0.105, 0.079]
+cells = [2, 10]
+degree = 1
+clamped = ["top"]
+
+[[probe]]
+name = "tip_x"
+quantity = "displacement"
+point = [0.1025, 0.0]
+"""
+
+FLUID = """
+[run]
+end_time = 0.01
+
+[fluid]
+sound_speed = 20.0
+spacing = 0.005
+
+[[fluid.block]]
+lower = [0.0, 0.0]
+upper = [0.1, 0.1]
+
+[[wall]]
+points = [[0.0, 0.3], [0.0, 0.0], [0.4, 0.0], [0.4, 0.3]]
+"""
+
+COUPLED = FLUID + STRUCTURE.split("[gravity]")[1].replace('g = [0.0, -9.81]', '') \
+    .replace("lower = [0.1, 0.0]", "lower = [0.2, 0.0]").replace("upper = [0.105, 0.079]", "upper = [0.205, 0.079]") \
+    .replace("point = [0.1025, 0.0]", "point = [0.2025, 0.0]")
+
+
+def _run(tmp_path, text, overrides=(), capsys=None):
+    case = tmp_path / "case.toml"
+    case.write_text(text)
+    out = tmp_path / "out"
+    argv = [str(case), "--out", str(out)]
+    for o in overrides:
+        argv += ["--set", o]
+    code = main(argv)
+    err = capsys.readouterr().err if capsys else ""
+    written = [f for f in RESULT_FILES if (out / f).exists()]
+    return code, err, written
+
+
+BAD = [
+    # (case text, overrides, words the message must contain)
+    (STRUCTURE, ["structure.youngs_modulos=1e6"], ["structure.youngs_modulos", "did you mean 'structure.youngs_modulus'"]),
+    (STRUCTURE, ["structure.density='heavy'"], ["structure.density", "'heavy'", "a number"]),
+    (STRUCTURE, ["structure.density=-1100"], ["structure.density", "-1100", "positive density"]),
+    (STRUCTURE, ["structure.density=0"], ["structure.density", "positive density"]),
+    (STRUCTURE, ["structure.poisson_ratio=0.5"], ["structure.poisson_ratio", "0.5", "(-1, 0.5)"]),
+    (STRUCTURE, ["structure.poisson_ratio=-1.2"], ["structure.poisson_ratio", "(-1, 0.5)"]),
+    (STRUCTURE, ["structure.geometry.cells=[0, 10]"], ["structure.geometry.cells", "[0, 10]", "at least one cell"]),
+    (STRUCTURE, ["run.end_time=0"], ["run.end_time", "positive time"]),
+    (STRUCTURE, ["run.end_time=-1.0"], ["run.end_time", "-1.0", "positive time"]),
+    (STRUCTURE, ["structure.geometry.mesh='meshes/does_not_exist.geo'"], ["structure.geometry.mesh", "does_not_exist.geo", "existing gmsh"]),
+    (STRUCTURE, ["structure.material='rubber'"], ["structure.material", "'rubber'", "neo_hookean"]),
+    (STRUCTURE.replace("youngs_modulus = 10.0e6\n", ""), [], ["structure.youngs_modulus", "required"]),
+    (STRUCTURE, ["probe.0.quantity='pressure'"], ["probe[0].quantity", "this scene has no [fluid]"]),
+    (STRUCTURE, ["runn.end_time=1"], ["runn", "did you mean [run]"]),
+    (FLUID, ["fluid.spacing=0"], ["fluid.spacing", "positive spacing"]),
+    (FLUID, ["fluid.spacing=-0.001"], ["fluid.spacing", "-0.001", "positive spacing"]),
+    (FLUID.replace("sound_speed = 20.0\n", ""), [], ["fluid.sound_speed", "required"]),
+    (FLUID, ["fluid.block.0.lower=[-0.5, 0.0]"], ["fluid.block[0]", "outside every wall"]),
+    (FLUID, ["fluid.block.0.upper=[0.5, 0.1]"], ["fluid.block[0]", "inside the walls"]),
+    (COUPLED, ["fluid.block.0.upper=[0.21, 0.1]"], ["fluid.block[0]", "does not overlap the structure"]),
+    (COUPLED, ["wall.0.points=[[0.0, 0.3], [0.0, 0.0], [0.4, 0.0], [0.4, 0.3], [0.15, 0.05], [0.3, 0.05]]"],
+     ["wall[0].points", "structure crossing a wall"]),
+]
+
+
+@pytest.mark.parametrize("text,overrides,words", BAD, ids=[b[1][0] if b[1] else b[2][0] for b in BAD])
+def test_bad_input_exits_2_with_one_clear_message(tmp_path, capsys, text, overrides, words):
+    code, err, written = _run(tmp_path, text, overrides, capsys)
+    assert code == 2, err
+    assert written == [], f"result files written for a bad case: {written}"
+    lines = [ln for ln in err.strip().splitlines() if ln.startswith("fsi: error")]
+    assert len(lines) == 1, err
+    for w in words:
+        assert w in lines[0], f"{w!r} not in {lines[0]!r}"
+
+
+def test_toml_syntax_error_names_the_line(tmp_path, capsys):
+    code, err, written = _run(tmp_path, STRUCTURE.replace("poisson_ratio = 0.4", "poisson_ratio = = 0.4"),
+                              capsys=capsys)
+    assert code == 2 and written == []
+    line = STRUCTURE.splitlines().index("poisson_ratio = 0.4") + 1
+    assert f"line {line}" in err, err
+
+
+def test_geo_without_quadrilaterals_is_refused(tmp_path, capsys):
+    geo = tmp_path / "tri.geo"
+    geo.write_text("Point(1)={0,0,0,0.01};Point(2)={1,0,0,0.01};Point(3)={1,1,0,0.01};Point(4)={0,1,0,0.01};\n"
+                   "Line(1)={1,2};Line(2)={2,3};Line(3)={3,4};Line(4)={4,1};Curve Loop(1)={1,2,3,4};"
+                   "Plane Surface(1)={1};\n")
+    code, err, written = _run(tmp_path, STRUCTURE, [f"structure.geometry.mesh='{geo}'"], capsys)
+    assert code == 2 and written == []
+    assert "structure.geometry.mesh" in err and "quadrilaterals" in err
+
+
+def test_spacing_larger_than_structure_thickness_warns():
+    tree = fcase.apply_overrides(__import__("tomllib").loads(COUPLED), ["fluid.spacing=0.008"])
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        fcase.validate(tree)
+    assert any("thickness" in str(w.message) and "spacing" in str(w.message) for w in rec)
+
+
+def test_override_syntax_and_paths():
+    tree = fcase.apply_overrides(__import__("tomllib").loads(STRUCTURE),
+                                 ["structure.youngs_modulus=35e6", "probe.0.component=y", "run.dt=2e-4"])
+    c = fcase.validate(tree)
+    assert c.structure.youngs_modulus == 35e6 and c.probes[0].component == "y" and c.run.dt == 2e-4
+    with pytest.raises(fcase.CaseError, match="probe.5"):
+        fcase.apply_overrides(__import__("tomllib").loads(STRUCTURE), ["probe.5.name=x"])
+
+
+def test_cli_exit_code_in_subprocess(tmp_path):
+    case = tmp_path / "c.toml"
+    case.write_text(STRUCTURE)
+    r = run_fsi([case, "--out", tmp_path / "o", "--set", "structure.poisson_ratio=0.7"])
+    assert r.returncode == 2, r.stderr
+    assert "structure.poisson_ratio = 0.7" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (__import__("conftest").CASES).glob("*.toml")))
+def test_shipped_cases_validate(name):
+    from conftest import CASES
+    fcase.load(str(CASES / name))

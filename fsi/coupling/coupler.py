@@ -1,0 +1,266 @@
+"""One coupled step: detect → Newton with contact and active set (Eq. 14) → update.
+
+``Coupler(cfg, S, F, comm, dt)`` talks to the structure and the fluid only through
+docs/INTERFACES.md.  ``step(dt, t_new)`` is called after ``F.step(dt)`` and replaces
+``S.step``:
+
+1. ``S.begin_step`` (integrator predictor); surface of the predicted configuration.
+2. Detection (contact.py) of the particles with φ < |d| among the candidates of the
+   fluid's cell list near the surface; target relocations newΔ (ssosd.py, Eq. 15).
+   Contact data of all ranks are gathered on every rank (a few hundred contacts).
+3. Newton: K, r = S.assemble(); coupled solve (system.py) inside a primal–dual active set
+   (a contact with λ < 0, i.e. pulling, is released; a released one whose gap would fall
+   below its target is re-activated; at most ``cfg.max_active_set_iter`` passes);
+   S.apply_increment(δU); until the structural residual including the contact forces,
+   ‖r − Ws^T λ‖, is below 1e-8 of the step's force scale (or δU stagnates at round-off).
+   n, ξ, A, B are frozen at detection during the step (the paper's iterate i−1).
+4. ``S.end_step``; relocated particles updated (update.py, Eq. A13–A16, Eq. 22).
+5. Diagnostics: ``momentum_imbalance`` = |Σ m_p Δv_p + I_s|/max(..) with I_s the impulse
+   Δt·(contact force vector applied to the structure, summed over its x and y DOFs);
+   ``max_penetration`` = deepest particle inside the TRUE deformed surface after the step.
+
+Friction (``cfg.friction`` = μ_f > 0; off by default).  Model: Coulomb-like uniform
+tangential force on each contacting particle, −μ_eff λ_p s_p t (t the segment tangent,
+s_p the sign of the particle's tangential velocity relative to the surface, the surface
+velocity estimated from its motion over the previous step), and the opposite on A, B.
+μ_eff,p = min(μ_f, m_p |v_rel,t| / (λ_p Δt)): the tangential impulse never reverses the
+relative slip.  It enters the solve as the force direction w = n − μ_eff s t (rows keep n).
+
+MPI: every rank detects its own particles; the (small) contact set is replicated by an
+allgather, the structure DOFs are K's parallel distribution, δU is gathered to all ranks
+by a PETSc scatter; each rank then moves its own particles.  Results do not depend on the
+number of ranks beyond round-off.
+"""
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+from mpi4py import MPI
+
+from fsi.coupling import ssosd, update
+from fsi.coupling.contact import detect
+from fsi.coupling.surface import build_bins, sample_points, wetted
+from fsi.coupling.system import Rows, make_system
+
+
+class Coupler:
+    """Monolithic SPH–FEM coupling through node-to-segment contact (see module doc)."""
+
+    def __init__(self, cfg, S, F, comm, dt, gravity=None, v_max=None, method="condensed",
+                 newton_rtol=1e-8, newton_maxit=25, set_acceleration=False):
+        self.cfg, self.S, self.F, self.comm = cfg, S, F, comm
+        self.method = method
+        self.system = make_system(comm, method)
+        self.newton_rtol, self.newton_maxit = newton_rtol, newton_maxit
+        self.set_acceleration = set_acceleration
+        self.friction = float(getattr(cfg, "friction", 0.0) or 0.0)
+        self.max_as = int(getattr(cfg, "max_active_set_iter", 20) or 20)
+        self.taylor = bool(getattr(cfg, "taylor_correction", True))
+        if gravity is None:
+            gravity = getattr(F, "gravity", None)
+            if gravity is None:
+                gravity = getattr(S, "gravity", None)
+        self.v_max = float(v_max) if v_max is not None else ssosd.estimate_vmax(F.x, F.v, gravity, comm)
+        spacing = self._spacing()
+        if cfg.layer_depth is None:
+            d = ssosd.default_depth(self.v_max, dt) if self.v_max > 0 else 0.5 * spacing
+            self.layer_depth = float(d)
+        else:
+            self.layer_depth = float(cfg.layer_depth)
+            if self.v_max > 0 and comm.Get_rank() == 0:
+                ssosd.check_depth(self.layer_depth, self.v_max, dt)
+        self._prev_points = None
+        self._steps = 0
+        self._contacts_total = 0
+        self.stats = {"momentum_imbalance": 0.0, "max_penetration": 0.0, "contacts": 0,
+                      "newton_iterations": 0, "active_set_iterations": 0, "contacts_mean": 0.0,
+                      "timings": {"coupling": 0.0, "detect": 0.0, "solve": 0.0, "update": 0.0,
+                                  "structure_assemble": 0.0}}
+
+    # ------------------------------------------------------------------ helpers
+    def _spacing(self):
+        m = np.asarray(self.F.m, dtype=float).ravel()
+        rho = np.asarray(self.F.rho, dtype=float).ravel()
+        loc = math.sqrt(m[0] / rho[0]) if len(m) and len(rho) else math.inf
+        return self.comm.allreduce(loc, op=MPI.MIN)
+
+    def _gather(self, arr):
+        if self.comm.Get_size() == 1:
+            return arr, 0
+        parts = self.comm.allgather(arr)
+        off = sum(len(p) for p in parts[: self.comm.Get_rank()])
+        return np.concatenate(parts, axis=0), off
+
+    # ------------------------------------------------------------------ the step
+    def step(self, dt, t_new):
+        T = self.stats["timings"]
+        t0 = time.perf_counter()
+        S, F = self.S, self.F
+        S.begin_step(dt, t_new)
+        d = self.layer_depth
+        surf = S.surface()
+        w = wetted(surf)
+        margin = 0.5 * float(w.lengths.max())
+        radius = d + margin
+        bins = build_bins(w, radius)
+        cand = np.asarray(F.neighbours_near(sample_points(w), radius), dtype=np.int64)
+        con = detect(F.x, cand, w, bins, d)
+        k = len(con)
+        target = ssosd.relocation(ssosd.overlap(con.phi, d), d)
+        m = np.broadcast_to(np.asarray(F.m, dtype=np.float64), (len(F.x),))[con.idx]
+        t_tan = w.tangents[con.seg]
+        # tangential slip direction for friction: particle velocity relative to the surface
+        if self.friction > 0.0:
+            vs = np.zeros((k, 2))
+            if self._prev_points is not None and self._prev_points.shape == w.points.shape:
+                vpts = (w.points - self._prev_points) / dt
+                vs = (1 - con.xi)[:, None] * vpts[con.a] + con.xi[:, None] * vpts[con.b]
+            vrel_t = np.einsum("ij,ij->i", F.v[con.idx] - vs, t_tan)
+        else:
+            vrel_t = np.zeros(k)
+        loc = np.column_stack((w.dofs[con.a], w.dofs[con.b])).astype(np.float64) if k else np.zeros((0, 4))
+        pack = np.column_stack((loc, con.xi, con.n, t_tan, 2.0 * m / dt ** 2, target, vrel_t, m)) if k \
+            else np.zeros((0, 14))
+        allc, off = self._gather(pack)
+        C = len(allc)
+        dofs = allc[:, 0:4].astype(np.int64)
+        xi, n, tt = allc[:, 4], allc[:, 5:7], allc[:, 7:9]
+        mu, tgt, vrt, mass = allc[:, 9], allc[:, 10], allc[:, 11], allc[:, 12]
+        cs = np.column_stack(((1 - xi)[:, None] * n, xi[:, None] * n))
+        sgn = np.sign(vrt)
+        mu_f = np.full(C, self.friction)
+        T["detect"] += time.perf_counter() - t0
+
+        # ---------------- Newton with the contact inside
+        uacc = np.zeros((C, 2))            # particle relocation so far this step
+        Uacc = None                        # structure increment so far (gathered)
+        lam = np.zeros(C)
+        active = np.ones(C, dtype=bool)
+        ws = cs
+        w_dir = n
+        newton = as_total = 0
+        r0 = du0 = du = 0.0
+        for it in range(self.newton_maxit + 1):
+            ta = time.perf_counter()
+            K, r = S.assemble()
+            T["structure_assemble"] += time.perf_counter() - ta
+            if Uacc is None:
+                Uacc = np.zeros(r.getSize())
+            # structural residual including the contact forces of the current λ
+            fc = self._contact_force_vec(r, dofs, ws, lam)
+            fcn = fc.norm()
+            fc.aypx(-1.0, r)
+            rn = fc.norm()
+            fc.destroy()
+            if it == 0:
+                r0 = rn
+            elif (rn <= self.newton_rtol * max(r0, fcn) or du <= 1e-12 * du0
+                  or it == self.newton_maxit):
+                break
+            ts = time.perf_counter()
+            for _ in range(self.max_as):
+                as_total += 1
+                if self.friction > 0.0:
+                    cap = np.where(lam > 0, mass * np.abs(vrt) / np.maximum(lam * dt, 1e-300), self.friction)
+                    mu_f = np.minimum(self.friction, cap)
+                    w_dir = n - (mu_f * sgn)[:, None] * tt
+                    ws = np.column_stack(((1 - xi)[:, None] * w_dir, xi[:, None] * w_dir))
+                UC = np.einsum("ij,ij->i", cs, Uacc[dofs])
+                r_p = -mu[:, None] * uacc
+                r_l = -tgt + np.einsum("ij,ij->i", n, uacc) - UC
+                act = np.flatnonzero(active)
+                nloc_act = int(np.count_nonzero(active[off:off + k]))
+                off_act = int(np.count_nonzero(active[:off]))
+                rows = Rows(dofs, cs, ws, n, w_dir, mu, r_p, r_l).subset(act, off_act, nloc_act)
+                dU, dU_all, lam_a, dup_a = self.system.solve(K, r, rows)
+                lam_new = np.zeros(C)
+                lam_new[act] = lam_a
+                dup = -uacc.copy()                     # released: total relocation back to 0
+                dup[act] = dup_a
+                # gaps of released contacts after this solve
+                gap = np.einsum("ij,ij->i", n, uacc + dup) - np.einsum("ij,ij->i", cs, Uacc[dofs] + dU_all[dofs])
+                release = active & (lam_new < 0.0)
+                engage = (~active) & (gap < tgt - 1e-9 * d)
+                lam_change = self.friction > 0.0 and np.any(np.abs(lam_new - lam) > 1e-6 * (np.abs(lam).max() + 1e-300))
+                lam = np.where(active, lam_new, 0.0)
+                if not release.any() and not engage.any() and not lam_change:
+                    break
+                active = (active & ~release) | engage
+            T["solve"] += time.perf_counter() - ts
+            S.apply_increment(dU)
+            Uacc += dU_all
+            uacc += dup
+            newton += 1
+            du = float(np.abs(dU_all).max()) if len(dU_all) else 0.0
+            if it == 0:
+                du0 = du
+        tu = time.perf_counter()
+        S.end_step()
+
+        # ---------------- update of the local particles
+        mine = slice(off, off + k)
+        dup_loc = uacc[mine] * active[mine, None]
+        v0 = F.v[con.idx].copy() if k else np.zeros((0, 2))
+        p_fluid = update.relocate(F, con.idx, dup_loc, dt, self.taylor, self.set_acceleration)
+        p_fluid = self.comm.allreduce(p_fluid, op=MPI.SUM)
+        # impulse given to the structure: Δt × (−Ws^T λ) summed over its x and y DOFs
+        lam = np.where(active, lam, 0.0)
+        fvec = self._contact_force_vec(r, dofs, ws, lam)
+        xd, yd = np.unique(surf.dofs[:, 0]), np.unique(surf.dofs[:, 1])
+        lo, hi = fvec.getOwnershipRange()
+        fa = fvec.getArray(readonly=True)
+        ix, iy = xd[(xd >= lo) & (xd < hi)] - lo, yd[(yd >= lo) & (yd < hi)] - lo
+        imp = np.array([-fa[ix].sum(), -fa[iy].sum()]) * dt
+        fvec.destroy()
+        imp = self.comm.allreduce(imp, op=MPI.SUM)
+        imbalance = update.relative_mismatch(p_fluid, imp)
+
+        # ---------------- penetration of the true deformed surface
+        surf2 = S.surface()
+        w2 = wetted(surf2)
+        bins2 = build_bins(w2, radius)
+        pen_c = detect(F.x, cand, w2, bins2, 0.0)
+        pen = float(max(0.0, -pen_c.phi.min())) if len(pen_c) else 0.0
+        pen = self.comm.allreduce(pen, op=MPI.MAX)
+        if self.friction > 0.0:
+            self._prev_points = w2.points.copy()
+        T["update"] += time.perf_counter() - tu
+        T["coupling"] += time.perf_counter() - t0
+
+        n_act = int(np.count_nonzero(active))
+        self._steps += 1
+        self._contacts_total += n_act
+        self.last = {"lam": lam, "active": active, "uacc": uacc, "Uacc": Uacc, "v0": v0,
+                     "idx": con.idx, "offset": off, "phi": con.phi, "target": tgt}
+        self.stats.update(momentum_imbalance=imbalance, max_penetration=pen, contacts=n_act,
+                          newton_iterations=newton, active_set_iterations=as_total,
+                          contacts_mean=self._contacts_total / self._steps,
+                          momentum_fluid=p_fluid, impulse_structure=imp)
+        return self.stats
+
+    def _contact_force_vec(self, r, dofs, ws, lam):
+        """Vector (layout of r) of Ws^T λ: what the contact adds to the structure's
+        left-hand side (the force on the structure is its negative)."""
+        fc = r.duplicate()
+        fc.zeroEntries()
+        if len(lam) and np.any(lam != 0.0):
+            lo, hi = fc.getOwnershipRange()
+            own = (dofs >= lo) & (dofs < hi)
+            vals = (ws * lam[:, None])[own]
+            idx = dofs[own]
+            arr = fc.getArray()
+            np.add.at(arr, idx - lo, vals)
+        return fc
+
+    # ------------------------------------------------------------------ restart
+    def get_state(self):
+        return {"steps": np.array([self._steps, self._contacts_total], dtype=np.int64),
+                "prev_points": (self._prev_points if self._prev_points is not None else np.zeros((0, 2)))}
+
+    def set_state(self, state):
+        self._steps, self._contacts_total = (int(v) for v in state["steps"])
+        pp = np.asarray(state.get("prev_points", np.zeros((0, 2))))
+        self._prev_points = pp if len(pp) else None

@@ -116,6 +116,7 @@ class FakeFluid:
         self.a = np.zeros_like(self.x)
         self.m = np.full(len(self.x), float(m))
         self.gp, self.gr = np.asarray(grad_p, float), np.asarray(grad_rho, float)
+        self.rho0 = rho0
         self.p = 1000.0 + self.x @ self.gp
         self.rho = rho0 + self.x @ self.gr
         self.gravity = gravity
@@ -123,8 +124,11 @@ class FakeFluid:
         self.queried = 0
 
     def step(self, dt):
+        """Free flight; p and ρ are the exact linear fields at the new positions."""
         self.v += np.asarray(self.gravity) * dt
         self.x += self.v * dt
+        self.p = 1000.0 + self.x @ self.gp
+        self.rho = self.rho0 + self.x @ self.gr
 
     def neighbours_near(self, points, radius):
         if len(self.x) == 0:

@@ -161,11 +161,9 @@ class Coupler:
                   or it == self.newton_maxit):
                 break
             ts = time.perf_counter()
-            for _ in range(self.max_as):
+            for pas in range(self.max_as):
                 as_total += 1
                 if self.friction > 0.0:
-                    cap = np.where(lam > 0, mass * np.abs(vrt) / np.maximum(lam * dt, 1e-300), self.friction)
-                    mu_f = np.minimum(self.friction, cap)
                     w_dir = n - (mu_f * sgn)[:, None] * tt
                     ws = np.column_stack(((1 - xi)[:, None] * w_dir, xi[:, None] * w_dir))
                 UC = np.einsum("ij,ij->i", cs, Uacc[dofs])
@@ -184,9 +182,17 @@ class Coupler:
                 gap = np.einsum("ij,ij->i", n, uacc + dup) - np.einsum("ij,ij->i", cs, Uacc[dofs] + dU_all[dofs])
                 release = active & (lam_new < 0.0)
                 engage = (~active) & (gap < tgt - 1e-9 * d)
-                lam_change = self.friction > 0.0 and np.any(np.abs(lam_new - lam) > 1e-6 * (np.abs(lam).max() + 1e-300))
+                lam_change = False
+                if self.friction > 0.0:          # cap: the tangential impulse never reverses the slip
+                    cap = np.where(lam_new > 0, mass * np.abs(vrt) / np.maximum(lam_new * dt, 1e-300), self.friction)
+                    mu_next = np.minimum(self.friction, cap)
+                    lam_change = bool(np.any(np.abs(mu_next - mu_f) > 1e-12 * self.friction))
+                    mu_f = mu_next
                 lam = np.where(active, lam_new, 0.0)
                 if not release.any() and not engage.any() and not lam_change:
+                    break
+                if pas == self.max_as - 1:       # out of passes: keep the last solve as it is
+                    self.stats["active_set_unconverged"] = self.stats.get("active_set_unconverged", 0) + 1
                     break
                 active = (active & ~release) | engage
             T["solve"] += time.perf_counter() - ts
@@ -216,7 +222,9 @@ class Coupler:
         imp = np.array([-fa[ix].sum(), -fa[iy].sum()]) * dt
         fvec.destroy()
         imp = self.comm.allreduce(imp, op=MPI.SUM)
-        imbalance = update.relative_mismatch(p_fluid, imp)
+        pref = float((m * np.sqrt(np.einsum("ij,ij->i", v0, v0))).sum()) if k else 0.0
+        pref = self.comm.allreduce(pref, op=MPI.SUM)
+        imbalance = update.relative_mismatch(p_fluid, imp, 1e-12 * pref)
 
         # ---------------- penetration of the true deformed surface
         surf2 = S.surface()
@@ -233,7 +241,8 @@ class Coupler:
         n_act = int(np.count_nonzero(active))
         self._steps += 1
         self._contacts_total += n_act
-        self.last = {"lam": lam, "active": active, "uacc": uacc, "Uacc": Uacc, "v0": v0,
+        gap = np.einsum("ij,ij->i", n, uacc) - np.einsum("ij,ij->i", cs, Uacc[dofs]) if C else np.zeros(0)
+        self.last = {"lam": lam, "gap": gap, "active": active, "uacc": uacc, "Uacc": Uacc, "v0": v0,
                      "idx": con.idx, "offset": off, "phi": con.phi, "target": tgt}
         self.stats.update(momentum_imbalance=imbalance, max_penetration=pen, contacts=n_act,
                           newton_iterations=newton, active_set_iterations=as_total,

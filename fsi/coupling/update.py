@@ -52,9 +52,13 @@ def relocate(F, idx: np.ndarray, dup: np.ndarray, dt: float, taylor: bool = True
     return (m[:, None] * (F.v[idx] - v_before)).sum(axis=0)
 
 
-def relative_mismatch(p_fluid: np.ndarray, impulse_structure: np.ndarray) -> float:
-    """|ΔP_fluid + I_structure| / max(|ΔP_fluid|, |I_structure|) (0 when both vanish)."""
-    scale = max(np.linalg.norm(p_fluid), np.linalg.norm(impulse_structure))
+def relative_mismatch(p_fluid: np.ndarray, impulse_structure: np.ndarray, floor: float = 0.0) -> float:
+    """|ΔP_fluid + I_structure| / max(|ΔP_fluid|, |I_structure|, floor).
+
+    ``floor`` (the coupler passes 1e-12 × Σ m_p|v_p| of the contacting particles) keeps
+    steps whose exchanged momentum is itself at round-off level (a particle that just
+    touched the layer, newΔ ~ Δ²/2|d| ≈ 1e-15 m) from reading as a 100 % mismatch."""
+    scale = max(np.linalg.norm(p_fluid), np.linalg.norm(impulse_structure), floor)
     if scale == 0.0:
         return 0.0
     return float(np.linalg.norm(p_fluid + impulse_structure) / scale)

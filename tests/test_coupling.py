@@ -1,0 +1,354 @@
+"""Coupling (fsi/coupling) against stand-ins of the structure and the fluid
+(tests/test_coupling_fakes.py): geometry, Eq. 15 limits, momentum, penetration, active set,
+Newton, nest vs condensed, friction, Taylor correction, 2 ranks."""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+sys.path.insert(0, os.path.dirname(__file__))
+from test_coupling_fakes import (Cfg, FakeFluid, FakeStructure, particle_block, rectangle,  # noqa: E402
+                                 rigid_plate)
+
+from fsi.coupling import ssosd  # noqa: E402
+from fsi.coupling.contact import detect  # noqa: E402
+from fsi.coupling.coupler import Coupler  # noqa: E402
+from fsi.coupling.surface import build_bins, wetted  # noqa: E402
+
+COMM = MPI.COMM_SELF
+DX = 1e-3
+M_P = 1000.0 * DX * DX
+DT = 2e-5
+
+
+# ---------------------------------------------------------------- geometry
+def _brute_phi(pts, seg, x):
+    """Signed distance to a closed CCW polygon: min distance, sign by point-in-polygon."""
+    from matplotlib.path import Path
+    a, b = pts[seg[:, 0]], pts[seg[:, 1]]
+    d = b - a
+    t = np.clip(np.einsum("kij,ij->ki", x[:, None, :] - a[None], d) / np.einsum("ij,ij->i", d, d), 0, 1)
+    c = a[None] + t[..., None] * d[None]
+    dist = np.sqrt(((x[:, None, :] - c) ** 2).sum(-1)).min(axis=1)
+    inside = Path(pts[seg[:, 0]]).contains_points(x)
+    return np.where(inside, -dist, dist)
+
+
+@pytest.mark.parametrize("shape", ["rectangle", "L"])
+def test_signed_distance_matches_brute_force(shape):
+    """φ from the binned numba kernel equals the brute-force signed distance (1e-12 m)
+    at random points around convex and concave corners."""
+    if shape == "rectangle":
+        pts, seg = rectangle(0.0, 0.1, 0.0, 0.02, 7)
+    else:  # L shape, CCW, with a concave corner at (0.03, 0.03)
+        pts = np.array([(0, 0), (0.1, 0), (0.1, 0.03), (0.03, 0.03), (0.03, 0.08), (0, 0.08)], float)
+        seg = np.array([(i, (i + 1) % 6) for i in range(6)])
+    class Sf: pass
+    sf = Sf(); sf.points, sf.segments, sf.dofs = pts, seg, np.zeros((len(pts), 2), int)
+    w = wetted(sf)
+    depth = 0.01
+    bins = build_bins(w, depth)
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-0.015, 0.115, size=(4000, 2))
+    c = detect(x, np.arange(len(x)), w, bins, depth)
+    ref = _brute_phi(pts, seg, x)
+    np.testing.assert_allclose(c.phi, ref[c.idx], atol=1e-12)
+    # every point with φ < depth within reach (|φ| < depth) is found
+    assert set(np.flatnonzero(np.abs(ref) < depth * 0.999)) <= set(c.idx)
+    # contact point and normal reproduce the particle: x = x_C + φ n
+    np.testing.assert_allclose(c.xc + c.phi[:, None] * c.n, x[c.idx], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(c.n, axis=1), 1.0, atol=1e-12)
+    assert np.all((c.xi >= 0) & (c.xi <= 1))
+
+
+# ---------------------------------------------------------------- Eq. 15 and Eq. 21
+def test_relocation_limits():
+    d = 1e-3
+    small = np.array([1e-9, 1e-7, 1e-5]) * d
+    np.testing.assert_allclose(ssosd.relocation(small, d), small ** 2 / (2 * d), rtol=1e-4)
+    deep = np.array([40.0, 60.0]) * d          # d·exp(−40) < 1e-17 m
+    np.testing.assert_allclose(ssosd.relocation(deep, d), deep - d, rtol=1e-12)   # back to the true surface
+    x = np.linspace(0, 10, 1001) * d
+    nd = ssosd.relocation(x, d)
+    assert np.all(nd >= 0) and np.all(nd[1:] < x[1:]) and np.all(np.diff(nd) > 0)
+    np.testing.assert_allclose(nd, x - d + d * np.exp(-x / d), atol=1e-18)
+    assert ssosd.relocation(np.array([-1e-3]), d)[0] == 0.0
+
+
+def test_layer_depth_default_and_warning():
+    vmax, dt = 2.0, 2e-5
+    lo, hi = ssosd.depth_limits(vmax, dt)
+    assert math.isclose(lo, 2e-4) and math.isclose(hi, 2e-3)       # METHOD.md: 0.2–2 mm for Antoci
+    d = ssosd.default_depth(vmax, dt)
+    assert lo < d < hi
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert ssosd.check_depth(d, vmax, dt)
+    with pytest.warns(UserWarning, match="outside the limits"):
+        assert not ssosd.check_depth(0.1 * lo, vmax, dt)
+    with pytest.warns(UserWarning, match="outside the limits"):
+        assert not ssosd.check_depth(2 * hi, vmax, dt)
+
+
+# ---------------------------------------------------------------- momentum and penetration
+@pytest.mark.parametrize("method", ["condensed", "nest"])
+def test_block_thrown_at_free_plate_conserves_momentum(method):
+    """Gravity off; a 20×8 block at (0.3, −1) m/s hits a free rigid plate (implicit Euler:
+    momentum change = Δt × end-of-step force).  Total momentum conserved every step to
+    1e-10 relative, momentum_imbalance < 1e-10, nothing inside the true surface."""
+    S = rigid_plate(COMM, mass=0.05)
+    x = particle_block(0.03, 0.05, 0.0002, 0.008, DX)
+    F = FakeFluid(COMM, x, np.tile([0.3, -1.0], (len(x), 1)), M_P)
+    C = Coupler(Cfg(layer_depth=5e-4), S, F, COMM, DT, method=method)
+    P0 = F.momentum() + S.momentum()
+    worst = pen = imb = 0.0
+    contacts = 0
+    for i in range(250):
+        F.step(DT)
+        st = C.step(DT, (i + 1) * DT)
+        P = F.momentum() + S.momentum()
+        worst = max(worst, np.abs(P - P0).max() / np.abs(P0).max())
+        pen, imb = max(pen, st["max_penetration"]), max(imb, st["momentum_imbalance"])
+        contacts = max(contacts, st["contacts"])
+    assert contacts >= 20                                  # the impact did happen
+    assert S.v[1] < -0.1                                   # and pushed the plate
+    assert worst < 1e-10, worst
+    assert imb < 1e-10, imb
+    assert pen == 0.0
+
+
+def test_newmark_spring_plate_momentum_exchange_and_no_penetration():
+    """Plate on a spring, Newmark: per step, fluid momentum gain = −impulse given to the
+    structure (1e-10) and no particle inside the true surface; particles at 2 m/s."""
+    S = rigid_plate(COMM, mass=0.2, k=5e3, integrator="newmark")
+    x = particle_block(0.02, 0.08, 0.0003, 0.006, DX)
+    F = FakeFluid(COMM, x, np.tile([0.0, -2.0], (len(x), 1)), M_P)
+    C = Coupler(Cfg(layer_depth=None), S, F, COMM, DT, v_max=2.0)
+    assert 5 * 2.0 * DT <= C.layer_depth <= 50 * 2.0 * DT
+    pen = imb = 0.0
+    for i in range(200):
+        F.step(DT)
+        st = C.step(DT, (i + 1) * DT)
+        pen, imb = max(pen, st["max_penetration"]), max(imb, st["momentum_imbalance"])
+    assert imb < 1e-10 and pen == 0.0
+
+
+def test_deep_particle_returns_to_true_surface_against_heavy_wall():
+    """A particle 5|d| inside an (almost) immovable plate ends at φ = φ0 + newΔ(|d| − φ0)
+    = |d| exp(−6) ≈ 0 (Eq. 15 deep limit) and one at φ0 = 0.9|d| barely moves (≈ Δ²/2|d|)."""
+    d = 5e-4
+    S = rigid_plate(COMM, mass=1e12)
+    x = np.array([[0.03, -5 * d], [0.06, 0.9 * d]])
+    F = FakeFluid(COMM, x, np.zeros((2, 2)), M_P)
+    C = Coupler(Cfg(layer_depth=d), S, F, COMM, DT)
+    C.step(DT, DT)
+    phi0 = np.array([-5 * d, 0.9 * d])
+    expect = phi0 + ssosd.relocation(d - phi0, d)
+    np.testing.assert_allclose(F.x[:, 1], expect, rtol=0, atol=1e-12 * d)
+    assert 0.0 < F.x[0, 1] < 3e-3 * d
+    assert math.isclose(F.x[1, 1] - 0.9 * d, (0.1 * d) ** 2 / (2 * d), rel_tol=0.05)
+    # v = 2Δu/Δt (A13 on the relocation), a untouched
+    np.testing.assert_allclose(F.v[:, 1], 2 * (F.x[:, 1] - phi0) / DT, rtol=1e-12)
+
+
+# ---------------------------------------------------------------- active set
+def test_active_set_releases_pulling_contacts():
+    """Three particles at rest in the layer of a light free plate: the middle one, at the
+    true surface (newΔ = |d|/e), pushes the plate away further than the small relocations
+    the outer two need (φ = 0.9|d|), so holding those would need a pulling force: they are
+    released (λ = 0, state untouched) while the middle one is pushed (λ > 0)."""
+    d = 5e-4
+    x = np.array([[0.02, 0.9 * d], [0.05, 0.0], [0.08, 0.9 * d]])
+
+    def run(max_as):
+        S = rigid_plate(COMM, mass=M_P)
+        F = FakeFluid(COMM, x, np.zeros((3, 2)), M_P)
+        C = Coupler(Cfg(layer_depth=d, max_active_set_iter=max_as), S, F, COMM, DT)
+        st = C.step(DT, DT)
+        return F, C, st
+    F, C, st = run(20)
+    lam, act = C.last["lam"], C.last["active"]
+    assert len(lam) == 3 and np.all(lam >= 0.0)
+    assert list(act) == [False, True, False] and lam[1] > 0
+    assert st["active_set_iterations"] >= 2
+    np.testing.assert_array_equal(F.x[[0, 2]], x[[0, 2]])
+    np.testing.assert_array_equal(F.v[[0, 2]], 0.0)
+    assert F.v[1, 1] > 0
+    assert st["momentum_imbalance"] < 1e-12
+    # the released particles are not violated: their gap exceeds their target
+    assert np.all(C.last["gap"][[0, 2]] > C.last["target"][[0, 2]])
+    # one pass only (no active set): the outer two would be pulled, λ < 0
+    _, C1, _ = run(1)
+    assert np.sum(C1.last["lam"] < 0) == 2
+
+
+# ---------------------------------------------------------------- Newton, nest vs condensed
+def _membrane(comm, k3=0.0, n=24, L=0.1):
+    """A string of n+1 nodes along y = 0 (ends pinned by stiff ground springs), tension
+    springs between neighbours, and a cubic ground spring: its top is the wetted surface
+    (a thin closed polygon sharing the node DOFs)."""
+    nn = n + 1
+    X = np.column_stack((np.linspace(0, L, nn), np.zeros(nn)))
+    N = 2 * nn
+    K0 = np.zeros((N, N))
+    kt = 2e3
+    for i in range(n):
+        for c in (0, 1):
+            a, b = 2 * i + c, 2 * (i + 1) + c
+            K0[a, a] += kt; K0[b, b] += kt; K0[a, b] -= kt; K0[b, a] -= kt
+    for c in (0, 1):
+        K0[c, c] += 1e6
+        K0[N - 2 + c, N - 2 + c] += 1e6
+    K0 += 50.0 * np.eye(N)
+    # surface: top (right to left) then bottom offset by 1 mm, same DOFs
+    top = X[::-1]
+    bot = X + [0, -1e-3]
+    pts = np.vstack((bot, top))
+    dofs = np.vstack((np.arange(nn), np.arange(nn)[::-1]))
+    dofs = np.column_stack((2 * np.concatenate((np.arange(nn), np.arange(nn)[::-1])),
+                            2 * np.concatenate((np.arange(nn), np.arange(nn)[::-1])) + 1))
+    m = len(pts)
+    seg = np.array([(i, (i + 1) % m) for i in range(m)])
+    return FakeStructure(comm, np.full(N, 2e-2), K0, pts, seg, dofs, k3=k3, integrator="newmark")
+
+
+def _run_membrane(method, k3, steps=40, comm=COMM, x=None, v=None):
+    S = _membrane(comm, k3=k3)
+    if x is None:
+        x = particle_block(0.02, 0.08, 0.0002, 0.004, DX / 2)
+        v = np.tile([0.1, -1.5], (len(x), 1))
+    F = FakeFluid(comm, x, v, M_P, grad_p=(0.0, -9810.0), grad_rho=(0.0, -1.0))
+    C = Coupler(Cfg(layer_depth=4e-4), S, F, comm, DT, method=method)
+    its = []
+    C.max_contacts, C.last_contact = 0, None
+    for i in range(steps):
+        F.step(DT)
+        st = C.step(DT, (i + 1) * DT)
+        its.append(st["newton_iterations"])
+        if st["contacts"]:
+            C.last_contact = dict(C.last)
+        C.max_contacts = max(C.max_contacts, st["contacts"])
+    return S, F, C, its
+
+
+def test_nest_and_condensed_agree_and_newton_converges():
+    """Nonlinear (cubic ground spring) membrane hit by particles: the MatNest/AIJ solve and
+    the condensed solve give the same state (1e-9 relative); Newton converges (final
+    residual with contact forces < 1e-8 of the contact force) in a handful of iterations."""
+    S1, F1, C1, it1 = _run_membrane("condensed", k3=2e18)
+    S2, F2, C2, it2 = _run_membrane("nest", k3=2e18)
+    assert C1.max_contacts > 10
+    scale = np.abs(S1.u).max()
+    assert scale > 1e-6
+    np.testing.assert_allclose(S2.u, S1.u, atol=1e-9 * scale)
+    np.testing.assert_allclose(F2.x, F1.x, atol=1e-9 * scale)
+    assert max(it1) >= 2 and max(it1) <= 8, it1          # nonlinear: more than one iteration
+    lam, act = C1.last_contact["lam"], C1.last_contact["active"]
+    assert np.all(lam[act] > 0)
+
+
+def test_linear_structure_needs_one_newton_iteration():
+    _, _, C, its = _run_membrane("condensed", k3=0.0, steps=20)
+    assert max(its) == 1 and C.max_contacts > 0
+
+
+def test_constraint_met_exactly():
+    """After a step each active contact sits at its SSOSD target gap: n·(Δu_p − Δu_C) = newΔ."""
+    S, F, C, _ = _run_membrane("condensed", k3=2e18, steps=30)
+    L = C.last_contact
+    act = L["active"]
+    assert act.sum() > 5
+    np.testing.assert_allclose(L["gap"][act], L["target"][act], rtol=0, atol=1e-12 * C.layer_depth)
+    assert np.all(L["gap"][~act] >= L["target"][~act] - 1e-9 * C.layer_depth)
+
+
+def test_taylor_correction_of_pressure_and_density():
+    """Eq. 22 with exact linear fields: right after each step with relocations, p and ρ of
+    every particle equal the fields at its new position (gradients (0, −9810) Pa/m and
+    (0, −1) kg/m⁴); 1e-9 Pa, 1e-12 kg/m³."""
+    S = _membrane(COMM)
+    x = particle_block(0.02, 0.08, 0.0002, 0.004, DX / 2)
+    F = FakeFluid(COMM, x, np.tile([0.1, -1.5], (len(x), 1)), M_P, grad_p=(0.0, -9810.0), grad_rho=(0.0, -1.0))
+    C = Coupler(Cfg(layer_depth=4e-4), S, F, COMM, DT)
+    checked = 0
+    for i in range(15):
+        F.step(DT)
+        st = C.step(DT, (i + 1) * DT)
+        if st["contacts"]:
+            checked += 1
+            moved = np.abs(C.last["uacc"]).max()
+            assert moved > 1e-8
+            np.testing.assert_allclose(F.p, 1000.0 - 9810.0 * F.x[:, 1], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(F.rho, 1000.0 - 1.0 * F.x[:, 1], rtol=0, atol=1e-12)
+    assert checked >= 3
+
+
+def test_friction_coulomb_impulse_ratio_and_momentum():
+    """Uniform tangential friction μ_f = 0.3 on particles sliding at 2 m/s on a heavy free
+    plate: the tangential momentum the fluid loses is μ_f × the normal momentum it gains
+    (Coulomb, no capping while sliding) to 1e-9; total momentum conserved to 1e-10;
+    without friction the tangential velocity is untouched (slip)."""
+    res = {}
+    for mu_f in (0.0, 0.3):
+        S = rigid_plate(COMM, mass=5.0)
+        x = particle_block(0.01, 0.04, 0.0002, 0.002, DX)
+        v = np.tile([2.0, -1.0], (len(x), 1))
+        F = FakeFluid(COMM, x, v, M_P)
+        C = Coupler(Cfg(layer_depth=5e-4, friction=mu_f), S, F, COMM, DT)
+        P0, Pf0 = F.momentum() + S.momentum(), F.momentum()
+        worst, cmax = 0.0, 0
+        for i in range(30):
+            F.step(DT)
+            st = C.step(DT, (i + 1) * DT)
+            cmax = max(cmax, st["contacts"])
+            worst = max(worst, np.abs(F.momentum() + S.momentum() - P0).max() / np.abs(P0).max())
+        res[mu_f] = (F.momentum() - Pf0, worst, cmax, F.v.copy())
+    dP0, w0, c0, v0 = res[0.0]
+    dP, w, c, v = res[0.3]
+    assert c0 > 10 and c > 10 and w0 < 1e-10 and w < 1e-10
+    np.testing.assert_allclose(v0[:, 0], 2.0, rtol=1e-14)
+    assert dP[1] > 0 and np.all(v[:, 0] > 0.0)
+    np.testing.assert_allclose(-dP[0], 0.3 * dP[1], rtol=1e-9)
+
+
+# ---------------------------------------------------------------- cost: particles near the structure
+def test_detection_cost_follows_particles_near_structure():
+    """Only the particles returned by the cell-list query near the surface are examined:
+    a big block far from the plate adds nothing to the candidates."""
+    S = rigid_plate(COMM, mass=0.05)
+    near = particle_block(0.03, 0.05, 0.0002, 0.003, DX)
+    far = particle_block(0.0, 0.1, 0.05, 0.09, DX)
+    F = FakeFluid(COMM, np.vstack((near, far)), np.zeros((len(near) + len(far), 2)), M_P)
+    C = Coupler(Cfg(layer_depth=5e-4), S, F, COMM, DT)
+    C.step(DT, DT)
+    assert F.queried <= len(near)
+
+
+# ---------------------------------------------------------------- MPI
+@pytest.mark.mpi
+@pytest.mark.parametrize("method", ["condensed", "nest"])
+def test_two_ranks_match_one_rank(tmp_path, method):
+    """Particles split between 2 ranks by x (both halves touch the membrane): structure
+    displacement and particle positions equal the 1-rank run to 1e-10 relative."""
+    script = os.path.join(os.path.dirname(__file__), "test_coupling_mpi_script.py")
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(__file__)))
+    out1, out2 = tmp_path / "r1.npz", tmp_path / "r2.npz"
+    p = subprocess.run([sys.executable, script, str(out1), method], env=env, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    p = subprocess.run(["mpirun", "-n", "2", "--oversubscribe", sys.executable, script, str(out2), method],
+                       env=env, capture_output=True, text=True, timeout=180)
+    assert p.returncode == 0, p.stderr
+    a, b = np.load(out1), np.load(out2)
+    scale = np.abs(a["u"]).max()
+    assert a["contacts"] > 10
+    np.testing.assert_allclose(b["u"], a["u"], atol=1e-10 * scale)
+    np.testing.assert_allclose(b["x"], a["x"], atol=1e-10 * scale)
+    np.testing.assert_allclose(b["v"], a["v"], atol=1e-8 * np.abs(a["v"]).max())
+    assert b["imbalance"] < 1e-10 and b["penetration"] == 0.0

@@ -352,3 +352,13 @@ def test_two_ranks_match_one_rank(tmp_path, method):
     np.testing.assert_allclose(b["x"], a["x"], atol=1e-10 * scale)
     np.testing.assert_allclose(b["v"], a["v"], atol=1e-8 * np.abs(a["v"]).max())
     assert b["imbalance"] < 1e-10 and b["penetration"] == 0.0
+
+
+def test_uncoupled_scenes_import_no_coupling():
+    """fsi.simulation (the time loop) imports the coupling only when it builds a Coupler."""
+    code = ("import sys, fsi.simulation, fsi.case; "
+            "bad = [m for m in sys.modules if m.startswith('fsi.coupling.')]; "
+            "assert not bad, bad")
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(__file__)))
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr

@@ -50,10 +50,10 @@ class Coupler:
     """Monolithic SPH–FEM coupling through node-to-segment contact (see module doc)."""
 
     def __init__(self, cfg, S, F, comm, dt, gravity=None, v_max=None, method="condensed",
-                 newton_rtol=1e-8, newton_maxit=25, set_acceleration=False):
+                 factor="auto", newton_rtol=1e-8, newton_maxit=25, set_acceleration=False):
         self.cfg, self.S, self.F, self.comm = cfg, S, F, comm
         self.method = method
-        self.system = make_system(comm, method)
+        self.system = make_system(comm, method, factor)
         self.newton_rtol, self.newton_maxit = newton_rtol, newton_maxit
         self.set_acceleration = set_acceleration
         self.friction = float(getattr(cfg, "friction", 0.0) or 0.0)
@@ -78,9 +78,18 @@ class Coupler:
         self.stats = {"momentum_imbalance": 0.0, "max_penetration": 0.0, "contacts": 0,
                       "newton_iterations": 0, "active_set_iterations": 0, "contacts_mean": 0.0,
                       "timings": {"coupling": 0.0, "detect": 0.0, "solve": 0.0, "update": 0.0,
-                                  "structure_assemble": 0.0}}
+                                  "structure_calls": 0.0, "total": 0.0}}
 
     # ------------------------------------------------------------------ helpers
+    def _struct(self, fn, *args):
+        """Call into the structure, timing it apart: ``timings["coupling"]`` excludes the
+        structure's own work (begin/end_step, assemble, apply_increment, surface), which
+        its ``S.timings`` already count as structure_seconds."""
+        t = time.perf_counter()
+        out = fn(*args)
+        self.stats["timings"]["structure_calls"] += time.perf_counter() - t
+        return out
+
     def _spacing(self):
         m = np.asarray(self.F.m, dtype=float).ravel()
         rho = np.asarray(self.F.rho, dtype=float).ravel()
@@ -99,13 +108,15 @@ class Coupler:
         T = self.stats["timings"]
         t0 = time.perf_counter()
         S, F = self.S, self.F
-        S.begin_step(dt, t_new)
+        self._struct(S.begin_step, dt, t_new)
         d = self.layer_depth
-        surf = S.surface()
+        surf = self._struct(S.surface)
         w = wetted(surf)
         margin = 0.5 * float(w.lengths.max())
         radius = d + margin
-        bins = build_bins(w, radius)
+        # bins inflated by a further margin/2 are reused after the step (the surface moves
+        # far less than that in one step) for the penetration check
+        bins = build_bins(w, radius + 0.5 * margin)
         cand = np.asarray(F.neighbours_near(sample_points(w), radius), dtype=np.int64)
         con = detect(F.x, cand, w, bins, d)
         k = len(con)
@@ -144,9 +155,7 @@ class Coupler:
         newton = as_total = 0
         r0 = du0 = du = 0.0
         for it in range(self.newton_maxit + 1):
-            ta = time.perf_counter()
-            K, r = S.assemble()
-            T["structure_assemble"] += time.perf_counter() - ta
+            K, r = self._struct(S.assemble)
             if Uacc is None:
                 Uacc = np.zeros(r.getSize())
             # structural residual including the contact forces of the current λ
@@ -196,7 +205,7 @@ class Coupler:
                     break
                 active = (active & ~release) | engage
             T["solve"] += time.perf_counter() - ts
-            S.apply_increment(dU)
+            self._struct(S.apply_increment, dU)
             Uacc += dU_all
             uacc += dup
             newton += 1
@@ -204,7 +213,7 @@ class Coupler:
             if it == 0:
                 du0 = du
         tu = time.perf_counter()
-        S.end_step()
+        self._struct(S.end_step)
 
         # ---------------- update of the local particles
         mine = slice(off, off + k)
@@ -227,16 +236,16 @@ class Coupler:
         imbalance = update.relative_mismatch(p_fluid, imp, 1e-12 * pref)
 
         # ---------------- penetration of the true deformed surface
-        surf2 = S.surface()
+        surf2 = self._struct(S.surface)
         w2 = wetted(surf2)
-        bins2 = build_bins(w2, radius)
-        pen_c = detect(F.x, cand, w2, bins2, 0.0)
+        pen_c = detect(F.x, cand, w2, bins, 0.0)
         pen = float(max(0.0, -pen_c.phi.min())) if len(pen_c) else 0.0
         pen = self.comm.allreduce(pen, op=MPI.MAX)
         if self.friction > 0.0:
             self._prev_points = w2.points.copy()
         T["update"] += time.perf_counter() - tu
-        T["coupling"] += time.perf_counter() - t0
+        T["total"] += time.perf_counter() - t0
+        T["coupling"] = T["total"] - T["structure_calls"]
 
         n_act = int(np.count_nonzero(active))
         self._steps += 1
@@ -259,9 +268,8 @@ class Coupler:
             lo, hi = fc.getOwnershipRange()
             own = (dofs >= lo) & (dofs < hi)
             vals = (ws * lam[:, None])[own]
-            idx = dofs[own]
             arr = fc.getArray()
-            np.add.at(arr, idx - lo, vals)
+            arr += np.bincount(dofs[own] - lo, vals, hi - lo)
         return fc
 
     # ------------------------------------------------------------------ restart

@@ -46,9 +46,9 @@ def wetted(surface) -> Wetted:
         raise ValueError("wetted surface has a segment of zero length")
     t = d / ln[:, None]
     nrm = np.column_stack((t[:, 1], -t[:, 0]))
-    vn = np.zeros_like(pts)
-    np.add.at(vn, seg[:, 0], nrm)
-    np.add.at(vn, seg[:, 1], nrm)
+    n = len(pts)
+    vn = np.column_stack([np.bincount(seg[:, 0], nrm[:, c], n) + np.bincount(seg[:, 1], nrm[:, c], n)
+                          for c in (0, 1)])
     vl = np.sqrt(np.einsum("ij,ij->i", vn, vn))
     ok = vl > 1e-12
     vn[ok] /= vl[ok, None]
@@ -81,10 +81,10 @@ def build_bins(w: Wetted, radius: float, size: float | None = None) -> SegmentBi
     top = hi.max(axis=0)
     nx = max(1, int(np.ceil((top[0] - origin[0]) / size)))
     ny = max(1, int(np.ceil((top[1] - origin[1]) / size)))
-    i0 = np.clip(((lo[:, 0] - origin[0]) / size).astype(np.int64), 0, nx - 1)
-    i1 = np.clip(((hi[:, 0] - origin[0]) / size).astype(np.int64), 0, nx - 1)
-    j0 = np.clip(((lo[:, 1] - origin[1]) / size).astype(np.int64), 0, ny - 1)
-    j1 = np.clip(((hi[:, 1] - origin[1]) / size).astype(np.int64), 0, ny - 1)
+    ij0 = ((lo - origin) / size).astype(np.int64)
+    ij1 = np.minimum(((hi - origin) / size).astype(np.int64), [nx - 1, ny - 1])
+    i0, j0 = ij0[:, 0], ij0[:, 1]
+    i1, j1 = ij1[:, 0], ij1[:, 1]
     ni, nj = i1 - i0 + 1, j1 - j0 + 1
     cnt = ni * nj
     seg_id = np.repeat(np.arange(len(cnt)), cnt)
@@ -94,9 +94,7 @@ def build_bins(w: Wetted, radius: float, size: float | None = None) -> SegmentBi
     cell = jj * nx + ii
     order = np.argsort(cell, kind="stable")
     items = seg_id[order].astype(np.int64)
-    start = np.zeros(nx * ny + 1, dtype=np.int64)
-    np.add.at(start, cell + 1, 1)
-    start = np.cumsum(start)
+    start = np.concatenate(([0], np.cumsum(np.bincount(cell, minlength=nx * ny)))).astype(np.int64)
     return SegmentBins(origin.astype(np.float64), float(size), nx, ny, start, items)
 
 

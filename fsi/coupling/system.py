@@ -42,7 +42,10 @@ Two solvers of the same system, selectable, checked equal in the tests:
 
   The contact adds μ_p = 2m_p/Δt² springs inside K's own sparsity pattern (A and B belong
   to one element), so K's pattern, its MUMPS symbolic analysis and all work objects are
-  made once and refilled; only a numeric factorisation per solve.  Default.
+  made once and refilled; only a numeric factorisation per solve.  Default.  On one rank
+  the factorisation is PETSc's native sparse LU by default (``factor="auto"``): at ~1100
+  DOFs MUMPS's per-factorisation overhead is ~3 ms against ~0.7 ms (measured, bench.py);
+  MUMPS on several ranks or on request.
 
 Both take the contact data replicated on every rank (``Rows``: a few hundred contacts,
 gathered once per step), so the active-set decisions are identical on all ranks.
@@ -79,19 +82,20 @@ class Rows:
                     self.mu[keep], self.r_p[keep], self.r_l[keep], offset, count)
 
 
-def _mumps_ksp(comm, A) -> PETSc.KSP:
+def _mumps_ksp(comm, A, package: str = "mumps") -> PETSc.KSP:
     ksp = PETSc.KSP().create(comm)
     ksp.setType("preonly")
     pc = ksp.getPC()
     pc.setType("lu")
-    pc.setFactorSolverType("mumps")
+    pc.setFactorSolverType(package)
     ksp.setOperators(A)
     return ksp
 
 
 class _Base:
-    def __init__(self, comm):
+    def __init__(self, comm, factor: str = "auto"):
         self.comm = comm
+        self.factor = factor
         self.timings = {"assemble": 0.0, "factor_solve": 0.0}
         self._K = None
 
@@ -128,7 +132,11 @@ class CondensedSystem(_Base):
     def _on_setup(self, K):
         self.Kc = K.duplicate(copy=True)
         self.Kc.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
-        self.ksp = _mumps_ksp(self.comm, self.Kc)
+        pkg = self.factor
+        if pkg == "auto":      # serial: PETSc's own sparse LU (nested dissection) — same
+            pkg = "mumps" if self.comm.getSize() > 1 else "petsc"   # factors, less overhead
+        self.package = pkg
+        self.ksp = _mumps_ksp(self.comm, self.Kc, pkg)
         self.ksp_plain = None
 
     def solve(self, K, r, rows: Rows):
@@ -245,9 +253,12 @@ class NestSystem(_Base):
         return self.dU, dU_all, lam, dup
 
 
-def make_system(comm, method: str = "condensed"):
+def make_system(comm, method: str = "condensed", factor: str = "auto"):
+    """``factor`` for the condensed system: "mumps", "petsc" (serial only) or "auto"
+    (petsc on one rank, mumps on several).  The nest system (zero λλ block, needs
+    pivoting) always uses MUMPS."""
     if method == "condensed":
-        return CondensedSystem(comm)
+        return CondensedSystem(comm, factor)
     if method == "nest":
         return NestSystem(comm)
     raise ValueError(f"unknown coupled-system method {method!r} (condensed, nest)")

@@ -1,0 +1,159 @@
+"""Cost of one coupled step at the Antoci gate's size, without the real solvers.
+
+    /usr/bin/python3 -m fsi.coupling.bench [--method condensed|nest] [--depth 1e-3]
+
+Structure stand-in with the exact sparsity of a 30 × 4 Q2 mesh of the gate (0.079 × 0.005 m,
+61 × 9 nodes, 1098 DOFs; every element couples its 9 nodes), a linear SPD effective
+tangent (mass-dominated, as K + 4M/Δt²), refilled each assemble; the wetted surface is the
+gate's two long faces and free end.  Fluid: particles at 1 mm spacing filling the layer in
+front of the wet face (and behind), velocity 1 m/s towards the gate.  Prints the coupling
+time per step by phase (the structure's own assemble is shown apart).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from mpi4py import MPI
+from petsc4py import PETSc
+
+
+@dataclass
+class _Surface:
+    points_ref: np.ndarray
+    points: np.ndarray
+    segments: np.ndarray
+    dofs: np.ndarray
+
+
+class GateStandIn:
+    def __init__(self, comm, nx=4, ny=30, W=0.005, H=0.079, dt=2e-5):
+        nnx, nny = 2 * nx + 1, 2 * ny + 1
+        X, Y = np.meshgrid(np.linspace(0, W, nnx), np.linspace(0, H, nny))
+        self.X = np.column_stack((X.ravel(), Y.ravel()))   # node (i, j) -> j*nnx + i
+        nid = lambda i, j: j * nnx + i
+        rows, cols = [], []
+        for ey in range(ny):
+            for ex in range(nx):
+                nodes = [nid(2 * ex + a, 2 * ey + b) for b in range(3) for a in range(3)]
+                d = np.array([[2 * n, 2 * n + 1] for n in nodes]).ravel()
+                rows.append(np.repeat(d, len(d)))
+                cols.append(np.tile(d, len(d)))
+        N = 2 * len(self.X)
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        A = sp.csr_matrix((np.full(len(rows), -1.0), (rows, cols)), shape=(N, N))
+        A.sum_duplicates()
+        A = A - sp.diags(A.diagonal()) + sp.diags(np.abs(A).sum(axis=1).A1 + 1e3)   # SPD, diag. dominant
+        self.K0 = A.tocsr()
+        self.K0.sort_indices()
+        self.N = self.ndofs = N
+        self.u = np.zeros(N)
+        self.K = PETSc.Mat().createAIJ((N, N), csr=(self.K0.indptr.astype(PETSc.IntType),
+                                                    self.K0.indices.astype(PETSc.IntType), self.K0.data),
+                                       comm=PETSc.COMM_SELF)
+        self.r = self.K.createVecLeft()
+        # surface: left face (x = 0, going down, normal −x), bottom (free end), right face (up)
+        left = [nid(0, j) for j in range(nny - 1, -1, -1)]
+        bottom = [nid(i, 0) for i in range(1, nnx)]
+        right = [nid(nnx - 1, j) for j in range(1, nny)]
+        chain = left + bottom + right
+        self.pts_nodes = np.array(chain)
+        self.seg = np.column_stack((np.arange(len(chain) - 1), np.arange(1, len(chain))))
+        self.pdofs = np.column_stack((2 * self.pts_nodes, 2 * self.pts_nodes + 1))
+
+    def begin_step(self, dt, t_new):
+        pass
+
+    def assemble(self):
+        self.K.setValuesCSR(self.K0.indptr.astype(PETSc.IntType), self.K0.indices.astype(PETSc.IntType),
+                            self.K0.data)
+        self.K.assemble()
+        self.r.setArray(-(self.K0 @ self.u))
+        return self.K, self.r
+
+    def apply_increment(self, dU):
+        self.u = self.u + dU.getArray(readonly=True)
+
+    def end_step(self):
+        self.u[:] = 0.0          # keep the geometry fixed: a steady benchmark
+
+    def surface(self):
+        p = self.X[self.pts_nodes] + self.u[self.pdofs]
+        return _Surface(self.X[self.pts_nodes], p, self.seg, self.pdofs)
+
+
+class ParticlesStandIn:
+    def __init__(self, x, v, m):
+        self.x, self.v = x.copy(), v.copy()
+        self.a = np.zeros_like(x)
+        self.m = np.full(len(x), m)
+        self.rho = np.full(len(x), 1000.0)
+        self.p = np.zeros(len(x))
+        self.x0, self.v0 = x.copy(), v.copy()
+        from scipy.spatial import cKDTree
+        self._tree = cKDTree(self.x)
+
+    def reset(self):
+        self.x[:], self.v[:] = self.x0, self.v0
+
+    def neighbours_near(self, points, radius):
+        hits = self._tree.query_ball_point(points, radius)
+        return np.unique(np.concatenate([np.asarray(h, dtype=np.int64) for h in hits]))
+
+    def gradient(self, idx, field):
+        return np.zeros((len(idx), 2))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--method", default="condensed")
+    ap.add_argument("--factor", default="auto")
+    ap.add_argument("--depth", type=float, default=1e-3)
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--fluid-width", type=float, default=0.004)
+    a = ap.parse_args(argv)
+    from fsi.coupling.coupler import Coupler
+
+    @dataclass
+    class Cfg:
+        layer_depth: float = a.depth
+        friction: float = 0.0
+        max_active_set_iter: int = 20
+        taylor_correction: bool = True
+
+    dt, dx = 2e-5, 1e-3
+    S = GateStandIn(MPI.COMM_SELF)
+    # particles left of the gate (x < 0), at 1 mm, from -fluid_width up to φ = 0.3 dx
+    xs = np.arange(-a.fluid_width, 0.0, dx) + 0.3 * dx
+    xs = xs[xs < 0]
+    ys = np.arange(0.5 * dx, 0.079, dx)
+    P = np.array([(x, y) for x in xs for y in ys])
+    F = ParticlesStandIn(P, np.tile([1.0, 0.0], (len(P), 1)), 1000 * dx * dx)
+    C = Coupler(Cfg(), S, F, MPI.COMM_SELF, dt, v_max=2.0, method=a.method, factor=a.factor)
+    for s in range(a.steps + 20):
+        if s == 20:                       # after JIT and MUMPS set-up
+            for key in C.stats["timings"]:
+                C.stats["timings"][key] = 0.0
+            for key in C.system.timings:
+                C.system.timings[key] = 0.0
+            t0 = time.perf_counter()
+        F.reset()
+        F.x += F.v * dt
+        C.step(dt, (s + 1) * dt)
+    wall = time.perf_counter() - t0
+    T = C.stats["timings"]
+    n = a.steps
+    print(f"method {a.method} ({getattr(C.system, 'package', 'mumps')}), |d| = {a.depth:g} m, particles {len(P)}, contacts {C.stats['contacts']}, "
+          f"structure DOFs {S.N}, Newton its {C.stats['newton_iterations']}")
+    print(f"coupling per step {1e3 * T['coupling'] / n:.3f} ms (step wall {1e3 * wall / n:.3f} ms): "
+          f"detect {1e3 * T['detect'] / n:.3f}, solve {1e3 * T['solve'] / n:.3f} "
+          f"[assemble {1e3 * C.system.timings['assemble'] / n:.3f}, factor+solve {1e3 * C.system.timings['factor_solve'] / n:.3f}], "
+          f"update {1e3 * T['update'] / n:.3f} (phases include the structure's calls, "
+          f"{1e3 * T['structure_calls'] / n:.3f} ms, excluded from the coupling total)")
+
+
+if __name__ == "__main__":
+    main()

@@ -59,10 +59,10 @@ class Coupler:
         self.friction = float(getattr(cfg, "friction", 0.0) or 0.0)
         self.max_as = int(getattr(cfg, "max_active_set_iter", 20) or 20)
         self.taylor = bool(getattr(cfg, "taylor_correction", True))
-        if gravity is None:
-            gravity = getattr(F, "gravity", None)
-            if gravity is None:
-                gravity = getattr(S, "gravity", None)
+        for src in (F, S):                       # the solvers keep gravity as .gravity or .g
+            for name in ("gravity", "g"):
+                if gravity is None and getattr(src, name, None) is not None:
+                    gravity = tuple(np.asarray(getattr(src, name), dtype=float).ravel()[:2])
         self.v_max = float(v_max) if v_max is not None else ssosd.estimate_vmax(F.x, F.v, gravity, comm)
         spacing = self._spacing()
         if cfg.layer_depth is None:

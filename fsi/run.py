@@ -16,7 +16,7 @@ import warnings
 
 from fsi.case import CaseError, apply_overrides, read_toml, validate
 
-RESULT_FILES = ("case.toml", "probes.csv", "summary.json")
+RESULT_FILES = ("case.toml", "probes.csv", "summary.json", "energy.csv")
 
 
 def _parser() -> argparse.ArgumentParser:

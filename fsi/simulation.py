@@ -26,6 +26,7 @@ import warnings
 import numpy as np
 
 from fsi.case import Case, CaseError
+from fsi.energy import EnergyLog
 from fsi.errors import RunFailure
 from fsi.output import checkpoint
 from fsi.output.probes import ProbeWriter
@@ -65,6 +66,7 @@ class Simulation:
         self.momentum_imbalance = 0.0
         self.newton_total = 0
         self.stop_requested = False
+        self.energy = EnergyLog()
         self.speed_bound = case.run.max_speed or (case.fluid.sound_speed if case.fluid else math.inf)
 
     # ------------------------------------------------------------------ set-up
@@ -142,6 +144,8 @@ class Simulation:
         eps = 1e-9 * self.dt
         while self.t >= self.n_out * run.output_every - eps or force:
             probes.write(self.t, self.probe_values())
+            e = self.energy.measure(self)
+            self.energy_writer.write(self.t, [e[k] for k in EnergyLog.FIELDS])
             self.n_out = max(self.n_out + 1, int(math.floor((self.t + eps) / run.output_every)) + 1)
             force = False
         if run.frames_every and self.t >= self.n_frame * run.frames_every - eps:
@@ -195,16 +199,16 @@ class Simulation:
         if self.coupler is not None:
             s["layer_depth"] = getattr(self.coupler, "layer_depth", None)
             s["contacts_mean"] = self.coupler.stats.get("contacts_mean", None)
+        s["energy"] = self.energy.summary()
         if error:
             s["error"] = error
         return s
 
     # ------------------------------------------------------------------ checkpoint
     def save_checkpoint(self, probes: ProbeWriter, wall: float) -> None:
-        nbytes = probes.flush()
-        nbytes = self.comm.bcast(nbytes, root=0)
+        nbytes = self.comm.bcast((probes.flush(), self.energy_writer.flush()), root=0)
         meta = {"t": self.t, "steps": self.steps, "n_out": self.n_out, "n_frame": self.n_frame,
-                "dt": self.dt, "probes_bytes": nbytes, "wall": wall,
+                "dt": self.dt, "probes_bytes": nbytes, "wall": wall, "energy": self.energy.state(),
                 "max_penetration": self.max_penetration, "momentum_imbalance": self.momentum_imbalance,
                 "newton_total": self.newton_total, "ranks": self.size}
         parts = {}
@@ -226,6 +230,7 @@ class Simulation:
         self.wall_before = meta["wall"]
         self.max_penetration, self.momentum_imbalance = meta["max_penetration"], meta["momentum_imbalance"]
         self.newton_total = meta["newton_total"]
+        self.energy.restore(meta["energy"])
         if self.fluid is not None:
             self.fluid.set_state(parts["fluid"])
         if self.structure is not None:
@@ -239,8 +244,11 @@ class Simulation:
         case, run = self.case, self.case.run
         root = self.rank == 0
         resume_bytes = self.load_checkpoint() if resume else None
+        pb, eb = resume_bytes if resume_bytes is not None else (None, None)
         probes = ProbeWriter(os.path.join(self.outdir, "probes.csv"), [p.name for p in case.probes],
-                             active=root, resume_bytes=resume_bytes)
+                             active=root, resume_bytes=pb)
+        self.energy_writer = ProbeWriter(os.path.join(self.outdir, "energy.csv"), list(EnergyLog.FIELDS),
+                                         active=root and run.analysis != "static", resume_bytes=eb)
         summary_path = os.path.join(self.outdir, "summary.json")
         progress = Progress(run.end_time, active=root)
         start = time.perf_counter()
@@ -280,6 +288,7 @@ class Simulation:
         finally:
             progress.close()
             probes.close()
+            self.energy_writer.close()
         s = self.summary(status, wall(), error)
         if root:
             write_summary(summary_path, s)

@@ -45,7 +45,7 @@ def _build_structure(case: Case, comm):
 
 def _build_coupler(case: Case, structure, fluid, comm, dt):
     from fsi.coupling.coupler import Coupler
-    return Coupler(case.coupling, structure, fluid, comm, dt)
+    return Coupler(case.coupling, structure, fluid, comm, dt, gravity=case.gravity)
 
 
 class Simulation:

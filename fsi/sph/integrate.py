@@ -1,0 +1,87 @@
+"""Leap-frog time integration (kick-drift-kick) and the CFL time step.
+
+One step t -> t + dt with one evaluation of the rates (METHOD.md §1, "leap-frog"):
+
+    v^{1/2}   = v^n + dt/2 a^n,            rho^{1/2} = rho^n + dt/2 (drho/dt)^n          (kick)
+    x^{n+1}   = x^n + dt (v^{1/2} + eps X^n)                                             (drift)
+    v*, rho*  = v^{1/2} + dt/2 a^n, rho^{1/2} + dt/2 (drho/dt)^n                          (predict)
+    a^{n+1}, (drho/dt)^{n+1}, X^{n+1}  from  (x^{n+1}, v*, rho*)                          (rates)
+    v^{n+1}   = v^{1/2} + dt/2 a^{n+1},    rho^{n+1} = rho^{1/2} + dt/2 (drho/dt)^{n+1}   (kick)
+    P^{n+1}   = Tait(rho^{n+1})
+
+X is the XSPH sum of Eq. 10 (without eps).  All state (x, v, a, rho, P) is at the same time
+level after a step, so the coupling can overwrite it; the next step starts from the
+overwritten values.  The velocity-dependent terms (viscosity, XSPH) are evaluated with the
+predicted v* (the usual "modified velocity Verlet"); the XSPH displacement of a drift uses the
+sum of the previous evaluation (lagged by one step; it is a 5 % smoothing of the velocity).
+Second order for conservative forces, symplectic for the pressure part.
+
+Time step (``stable_dt``), the usual WCSPH limits (Monaghan 1992; Morris et al. 1997):
+    acoustic     dt_c = cfl h / (c0 + max |v|)
+    viscous      dt_v = 0.125 h^2 / nu_art,  nu_art = alpha c0 h / 8 (2D equivalent viscosity
+                 of Eq. 7-9), i.e. h / (alpha c0): never tighter than dt_c for alpha <= 1
+    body force   dt_f = 0.25 sqrt(h / max |a|),  a including gravity
+    dt = min(dt_c, dt_v, dt_f).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from fsi.sph.equations import tait_pressure
+
+
+@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
+def kick_drift(x, v, a, rho, drho, xs, eps, dt, xold, vh, rhoh):
+    """First kick and drift: vh = v + dt/2 a, rhoh = rho + dt/2 drho, xold = x,
+    x += dt (vh + eps xs) (x modified in place)."""
+    hdt = 0.5 * dt
+    for i in prange(x.shape[0]):
+        xold[i, 0] = x[i, 0]; xold[i, 1] = x[i, 1]
+        vh[i, 0] = v[i, 0] + hdt * a[i, 0]
+        vh[i, 1] = v[i, 1] + hdt * a[i, 1]
+        rhoh[i] = rho[i] + hdt * drho[i]
+        x[i, 0] += dt * (vh[i, 0] + eps * xs[i, 0])
+        x[i, 1] += dt * (vh[i, 1] + eps * xs[i, 1])
+
+
+@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
+def predict(vh, rhoh, a, drho, dt, vx, vy, rhos):
+    """Predicted v*, rho* at t + dt (for the rate evaluation): vh + dt/2 a, rhoh + dt/2 drho."""
+    hdt = 0.5 * dt
+    for i in prange(vh.shape[0]):
+        vx[i] = vh[i, 0] + hdt * a[i, 0]
+        vy[i] = vh[i, 1] + hdt * a[i, 1]
+        rhos[i] = rhoh[i] + hdt * drho[i]
+
+
+@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
+def final_kick(vh, rhoh, ax, ay, drho_new, gx, gy, dt, rho0, b, gamma, v, a, rho, drho, p):
+    """Second kick with the new rates (ax, ay without gravity): a = (ax + gx, ay + gy),
+    v = vh + dt/2 a, rho = rhoh + dt/2 drho, P = Tait(rho)."""
+    hdt = 0.5 * dt
+    for i in prange(vh.shape[0]):
+        a[i, 0] = ax[i] + gx
+        a[i, 1] = ay[i] + gy
+        v[i, 0] = vh[i, 0] + hdt * a[i, 0]
+        v[i, 1] = vh[i, 1] + hdt * a[i, 1]
+        drho[i] = drho_new[i]
+        rho[i] = rhoh[i] + hdt * drho_new[i]
+        p[i] = tait_pressure(rho[i], rho0, b, gamma)
+
+
+def stable_dt_parts(h, c0, alpha, vmax, amax, cfl):
+    """The three limits of the module docstring; returns dict(acoustic, viscous, body_force)."""
+    parts = {"acoustic": cfl * h / (c0 + vmax)}
+    parts["viscous"] = h / (alpha * c0) if alpha > 0 else math.inf
+    parts["body_force"] = 0.25 * math.sqrt(h / amax) if amax > 0 else math.inf
+    return parts
+
+
+def max_norm(v: np.ndarray) -> float:
+    """Largest row norm of an (n, 2) array (0 for none)."""
+    if v.shape[0] == 0:
+        return 0.0
+    return float(np.sqrt(np.max(v[:, 0] ** 2 + v[:, 1] ** 2)))

@@ -1,0 +1,141 @@
+"""Cell-list neighbour search in numba.
+
+The plane is cut into square cells of side ``cs`` >= h (by default cs = h, so a particle's
+neighbours within the support 2h lie in the 5 cell rows around it).  Particles are counting-
+sorted by the row-major cell index c = iy * ncx + ix, so that all particles of one cell row
+segment [ix0, ix1] are *contiguous* in the sorted arrays: the pair loop of
+:mod:`fsi.sph.rates` visits, for each particle, one contiguous index range per cell row,
+clipped to the x-extent of the support disc in that row.  That gives a long, branch-free,
+vectorisable inner loop and memory locality.
+
+Nothing here knows any physics.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+MAX_CELLS = 8_000_000      # beyond this the cells are enlarged (runaway particle far away)
+
+
+class Grid:
+    """A uniform cell grid over a bounding box (padded by one cell)."""
+
+    def __init__(self, xmin, ymin, xmax, ymax, cs):
+        cs = float(cs)
+        while True:
+            ncx = int(math.floor((xmax - xmin) / cs)) + 3
+            ncy = int(math.floor((ymax - ymin) / cs)) + 3
+            if ncx * ncy <= MAX_CELLS:
+                break
+            cs *= 2.0
+        self.cs, self.ncx, self.ncy = cs, ncx, ncy
+        self.x0, self.y0 = xmin - cs, ymin - cs
+
+    @property
+    def ncells(self):
+        return self.ncx * self.ncy
+
+    def params(self):
+        return self.x0, self.y0, self.cs, self.ncx, self.ncy
+
+
+@njit(error_model="numpy", cache=True)
+def bbox(x, y, n):
+    """Bounding box of the first n points (xmin, ymin, xmax, ymax)."""
+    if n == 0:
+        return 0.0, 0.0, 0.0, 0.0
+    x0, y0, x1, y1 = x[0], y[0], x[0], y[0]
+    for i in range(1, n):
+        x0 = min(x0, x[i]); x1 = max(x1, x[i])
+        y0 = min(y0, y[i]); y1 = max(y1, y[i])
+    return x0, y0, x1, y1
+
+
+@njit(inline="always", error_model="numpy", cache=True)
+def cell_of(x, y, x0, y0, cs, ncx, ncy):
+    """Row-major cell index of a point (clamped into the grid)."""
+    ix = min(max(int((x - x0) / cs), 0), ncx - 1)
+    iy = min(max(int((y - y0) / cs), 0), ncy - 1)
+    return iy * ncx + ix
+
+
+@njit(error_model="numpy", cache=True)
+def counting_sort(x, y, x0, y0, cs, ncx, ncy):
+    """Stable counting sort by cell.  Returns (order, cell_start): sorted position k holds
+    particle order[k]; the particles of cell c are at k in [cell_start[c], cell_start[c+1])."""
+    n = x.shape[0]
+    ncells = ncx * ncy
+    cell = np.empty(n, np.int64)
+    count = np.zeros(ncells + 1, np.int64)
+    for i in range(n):
+        c = cell_of(x[i], y[i], x0, y0, cs, ncx, ncy)
+        cell[i] = c
+        count[c + 1] += 1
+    for c in range(ncells):
+        count[c + 1] += count[c]
+    start = count.copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        c = cell[i]
+        order[start[c]] = i
+        start[c] += 1
+    return order, count
+
+
+@njit(parallel=True, error_model="numpy", cache=True)
+def gather_rows(dst, src, order):
+    """dst[k] = src[order[k]] for 1D float arrays (parallel copy)."""
+    for k in prange(order.shape[0]):
+        dst[k] = src[order[k]]
+
+
+@njit(error_model="numpy", cache=True)
+def query_near(px, py, radius, x, y, x0, y0, cs, ncx, ncy, order, start):
+    """Indices (into x, y) of the particles within ``radius`` of any point (px, py), each once,
+    in increasing order, using the cell list (order, start) of x, y built with cell side cs."""
+    n = x.shape[0]
+    mark = np.zeros(n, np.bool_)
+    r2 = radius * radius
+    reach = int(math.ceil(radius / cs))
+    for a in range(px.shape[0]):
+        ix = int((px[a] - x0) / cs)
+        iy = int((py[a] - y0) / cs)
+        for jy in range(max(iy - reach, 0), min(iy + reach, ncy - 1) + 1):
+            for jx in range(max(ix - reach, 0), min(ix + reach, ncx - 1) + 1):
+                c = jy * ncx + jx
+                for k in range(start[c], start[c + 1]):
+                    i = order[k]
+                    dx = x[i] - px[a]
+                    dy = y[i] - py[a]
+                    if dx * dx + dy * dy <= r2:
+                        mark[i] = True
+    cnt = 0
+    for i in range(n):
+        if mark[i]:
+            cnt += 1
+    out = np.empty(cnt, np.int64)
+    cnt = 0
+    for i in range(n):
+        if mark[i]:
+            out[cnt] = i
+            cnt += 1
+    return out
+
+
+def near(points, radius, x, cs):
+    """neighbours_near for an (n, 2) position array: indices within radius of any point."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    n = x.shape[0]
+    if n == 0 or points.shape[0] == 0:
+        return np.empty(0, np.int64)
+    xs = np.ascontiguousarray(x[:, 0])
+    ys = np.ascontiguousarray(x[:, 1])
+    lo = np.minimum(points.min(axis=0) - radius, [xs.min(), ys.min()])
+    hi = np.maximum(points.max(axis=0) + radius, [xs.max(), ys.max()])
+    g = Grid(lo[0], lo[1], hi[0], hi[1], max(cs, radius))
+    order, start = counting_sort(xs, ys, *g.params())
+    return query_near(points[:, 0].copy(), points[:, 1].copy(), float(radius), xs, ys,
+                      *g.params(), order, start)

@@ -1,0 +1,399 @@
+"""FluidSolver: the WCSPH fluid behind the interface of docs/INTERFACES.md.
+
+State is plain structure-of-arrays of the particles this rank owns: x, v, a (n, 2), rho, p, m
+(n,), plus the density rate and the XSPH sum of the last evaluation.  ``step`` is the
+kick-drift-kick leap-frog of :mod:`fsi.sph.integrate`; the rates (Eq. 5-10) come from the pair
+loop of :mod:`fsi.sph.rates` over owned, halo (:mod:`fsi.sph.decomposition`) and mirror
+(:mod:`fsi.sph.walls`) particles, counting-sorted by cell each step (:mod:`fsi.sph.neighbours`).
+
+Local particle indices (and the arrays themselves) are valid from the end of one ``step`` to
+the start of the next: a step may migrate particles between ranks and re-sorts them in cell
+order every ``resort_every`` steps.  After a step the coupling may overwrite x, v, a, rho and p
+of owned particles in place; the next step starts from those values.  rho is the state
+variable, P = Tait(rho): a particle whose p was changed but whose rho was not gets rho from the
+inverted Tait law, so an overwrite of either is honoured.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+
+import numpy as np
+
+from fsi.sph import decomposition, frames, integrate, neighbours, rates, walls as wallmod
+from fsi.sph.equations import tait_density_np, tait_pressure_np
+from fsi.sph.kernel import alpha_d
+
+
+def lattice(blocks, dx):
+    """Particle centres at lower + (i + 1/2) dx in each block (i = 0 .. floor(size/dx) - 1, with
+    a tolerance of 1e-9 dx so that a block of exactly k spacings has k particles).  Returns
+    (x (n, 2), top (n,)) with each particle's block top (for the hydrostatic start)."""
+    xs, tops = [], []
+    for b in blocks:
+        nx = int(math.floor((b.upper[0] - b.lower[0]) / dx + 1e-9))
+        ny = int(math.floor((b.upper[1] - b.lower[1]) / dx + 1e-9))
+        gx = b.lower[0] + (np.arange(nx) + 0.5) * dx
+        gy = b.lower[1] + (np.arange(ny) + 0.5) * dx
+        X, Y = np.meshgrid(gx, gy)
+        xs.append(np.column_stack([X.ravel(), Y.ravel()]))
+        tops.append(np.full(nx * ny, float(b.upper[1])))
+    return np.concatenate(xs), np.concatenate(tops)
+
+
+def _set_threads(threads, comm):
+    import numba
+    if threads <= 0:
+        try:
+            ncpu = len(os.sched_getaffinity(0))
+        except AttributeError:
+            ncpu = os.cpu_count() or 1
+        local = 1
+        if comm is not None and comm.Get_size() > 1:
+            from mpi4py import MPI
+            node = comm.Split_type(MPI.COMM_TYPE_SHARED)
+            local = node.Get_size()
+            node.Free()
+        threads = max(1, ncpu // local)
+    threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(threads)
+    return threads
+
+
+class FluidSolver:
+    """Weakly compressible SPH fluid (METHOD.md §1) with mirror walls, numba threads and MPI slabs.
+
+    Parameters: fluid (FluidConfig), walls (list of Wall polylines), gravity (gx, gy), comm
+    (an mpi4py communicator or None), threads (numba threads per rank; 0: the cores of the node
+    shared among its ranks).  ``cell_factor`` sets the cell side in units of h (2: cells of the
+    support radius, 3 rows of candidates per particle; the measured optimum).
+    """
+
+    resort_every = 10          # steps between re-sorts of the owned arrays in cell order
+    warn_cfl = 0.5             # in-run check: warn when dt exceeds stable_dt(warn_cfl)
+    check_every = 20           # steps between in-run time-step checks
+
+    def __init__(self, fluid, walls, gravity, comm=None, threads=0, cell_factor=2.0):
+        self.cfg = fluid
+        self.comm = comm if (comm is not None and comm.Get_size() > 1) else None
+        self.rank = 0 if self.comm is None else self.comm.Get_rank()
+        self.size = 1 if self.comm is None else self.comm.Get_size()
+        self.threads = _set_threads(threads, self.comm)
+        self.dx = float(fluid.spacing)
+        self.h = float(fluid.h)
+        self.rho0 = float(fluid.density)
+        self.c0 = float(fluid.sound_speed)
+        self.gamma = float(fluid.gamma)
+        self.B = self.rho0 * self.c0 ** 2 / self.gamma
+        self.mass = float(fluid.particle_mass)
+        self.alpha, self.beta, self.eps = float(fluid.alpha), float(fluid.beta), float(fluid.xsph)
+        self.g = np.array([float(gravity[0]), float(gravity[1])])
+        self.seg, self.adj = wallmod.segments(walls)
+        self.cs = float(cell_factor) * self.h
+        self.dmin = 1e-3 * self.dx
+        self.decomp = decomposition.Slabs(self.comm, halo_width=2.0 * self.h * 1.0001)
+        self.steps = 0
+        self.frames_written = 0
+        self._t_sph = 0.0
+        self.timings_detail = {"halo": 0.0, "mirrors": 0.0, "sort": 0.0, "rates": 0.0,
+                               "integrate": 0.0, "migrate": 0.0}
+        self._warned_ratio = 0.0
+
+        x, top = lattice(fluid.blocks, self.dx)
+        gy = max(-self.g[1], 0.0)              # hydrostatic along -y; no initial pressure for g_y >= 0
+        p = self.rho0 * gy * (top - x[:, 1])
+        rho = tait_density_np(p, self.rho0, self.c0, self.gamma)
+        self.n_global = int(x.shape[0])
+        self.decomp.set_cuts_from(x[:, 0])
+        mine = self.decomp.owner(x[:, 0]) == self.rank
+        self.x = np.ascontiguousarray(x[mine])
+        self.rho = np.ascontiguousarray(rho[mine])
+        self.v = np.zeros_like(self.x)
+        self.a = np.zeros_like(self.x)
+        self.drho = np.zeros_like(self.rho)
+        self.xs = np.zeros_like(self.x)
+        self.p = tait_pressure_np(self.rho, self.rho0, self.c0, self.gamma)
+        self._resort()
+        # rates at t = 0 (the first kick needs a^0 and drho^0)
+        ax, ay, dr, xsx, xsy = self._evaluate(self.x, self.v[:, 0].copy(), self.v[:, 1].copy(), self.rho)
+        self.a = np.column_stack([ax + self.g[0], ay + self.g[1]])
+        self.drho = dr
+        self.xs = np.column_stack([xsx, xsy])
+        self._mark()
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def m(self):
+        return np.full(self.x.shape[0], self.mass)
+
+    @property
+    def timings(self):
+        return {"sph": self._t_sph}
+
+    # ------------------------------------------------------------------ internals
+    def _mark(self):
+        self._p_last = self.p.copy()
+        self._rho_last = self.rho.copy()
+
+    def _honour_overwrites(self):
+        if self._p_last.shape != self.p.shape:
+            return
+        chg = (self.p != self._p_last) & (self.rho == self._rho_last)
+        if chg.any():
+            self.rho[chg] = tait_density_np(self.p[chg], self.rho0, self.c0, self.gamma)
+
+    def _perm_cell_order(self, x):
+        if x.shape[0] == 0:
+            return np.arange(0)
+        xs = np.ascontiguousarray(x[:, 0]); ys = np.ascontiguousarray(x[:, 1])
+        g = neighbours.Grid(xs.min(), ys.min(), xs.max(), ys.max(), self.cs)
+        order, _ = neighbours.counting_sort(xs, ys, *g.params())
+        return order
+
+    def _resort(self):
+        o = self._perm_cell_order(self.x)
+        for name in ("x", "v", "a", "rho", "drho", "xs", "p"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[o]))
+
+    def _evaluate(self, x, vx, vy, rho):
+        """Rates at owned particles from (x, v, rho) of owned + halo + mirror particles.
+        Returns ax, ay (without gravity), drho, xsph_x, xsph_y; keeps the sorted sources."""
+        td = self.timings_detail
+        t0 = time.perf_counter()
+        n = x.shape[0]
+        bx = np.ascontiguousarray(x[:, 0]); by = np.ascontiguousarray(x[:, 1])
+        bvx, bvy, brho = vx, vy, rho
+        if self.size > 1:
+            halo = self.decomp.halo(np.column_stack([bx, by, vx, vy, rho]))
+            if halo.shape[0]:
+                bx = np.concatenate([bx, halo[:, 0]]); by = np.concatenate([by, halo[:, 1]])
+                bvx = np.concatenate([vx, halo[:, 2]]); bvy = np.concatenate([vy, halo[:, 3]])
+                brho = np.concatenate([rho, halo[:, 4]])
+        t1 = time.perf_counter()
+        mx, my, mvx, mvy, mrho = wallmod.mirror_particles(bx, by, bvx, bvy, brho, self.seg, self.adj,
+                                                          2.0 * self.h)
+        t2 = time.perf_counter()
+        if bx.size:
+            xmin, ymin, xmax, ymax = neighbours.bbox(bx, by, bx.size)
+            if mx.size:
+                a0, b0, a1, b1 = neighbours.bbox(mx, my, mx.size)
+                xmin, ymin, xmax, ymax = min(xmin, a0), min(ymin, b0), max(xmax, a1), max(ymax, b1)
+        else:
+            xmin = ymin = 0.0; xmax = ymax = 1.0
+        grid = neighbours.Grid(xmin, ymin, xmax, ymax, self.cs)
+        S = rates.build_sources(bx, by, bvx, bvy, brho, n, mx, my, mvx, mvy, mrho, *grid.params(),
+                                self.rho0, self.B, self.c0, self.gamma)
+        t3 = time.perf_counter()
+        out = [np.empty(n) for _ in range(5)]
+        rates.compute_rates(*S[:9], *grid.params(), self.h, self.mass, self.alpha, self.beta, *out)
+        t4 = time.perf_counter()
+        self._src, self._grid, self._nmirror, self._nhalo = S, grid, mx.size, bx.size - n
+        td["halo"] += t1 - t0; td["mirrors"] += t2 - t1; td["sort"] += t3 - t2; td["rates"] += t4 - t3
+        return out
+
+    # ------------------------------------------------------------------ time step
+    def stable_dt(self, cfl: float) -> float:
+        """min(acoustic, viscous, body force) of :mod:`fsi.sph.integrate`; collective."""
+        return min(self.stable_dt_parts(cfl).values())
+
+    def stable_dt_parts(self, cfl: float) -> dict:
+        vmax = integrate.max_norm(self.v)
+        amax = integrate.max_norm(self.a)
+        if self.comm is not None:
+            from mpi4py import MPI
+            vmax = self.comm.allreduce(vmax, op=MPI.MAX)
+            amax = self.comm.allreduce(amax, op=MPI.MAX)
+        return integrate.stable_dt_parts(self.h, self.c0, self.alpha, vmax, amax, cfl)
+
+    def _check_dt(self, dt):
+        parts = self.stable_dt_parts(self.warn_cfl)
+        stable = min(parts.values())
+        ratio = dt / stable
+        if ratio > 1.0 and ratio > 1.5 * self._warned_ratio:
+            self._warned_ratio = ratio
+            if self.rank == 0:
+                which = min(parts, key=parts.get)
+                warnings.warn(f"fluid: dt = {dt:.4g} s exceeds the stable step {stable:.4g} s "
+                              f"({which} limit at CFL {self.warn_cfl}) after {self.steps} steps; "
+                              f"the run may blow up", RuntimeWarning, stacklevel=3)
+
+    def step(self, dt: float) -> None:
+        """One leap-frog step t -> t + dt (collective)."""
+        t_start = time.perf_counter()
+        td = self.timings_detail
+        dt = float(dt)
+        if self.steps % self.check_every == 0:
+            self._check_dt(dt)
+        self._honour_overwrites()
+        n = self.x.shape[0]
+        xold = np.empty_like(self.x); vh = np.empty_like(self.v); rhoh = np.empty_like(self.rho)
+        integrate.kick_drift(self.x, self.v, self.a, self.rho, self.drho, self.xs, self.eps, dt,
+                             xold, vh, rhoh)
+        wallmod.safeguard(xold, self.x, vh, self.seg, self.dmin)
+        t1 = time.perf_counter()
+        td["integrate"] += t1 - t_start
+        x, a, drho, xs = self.x, self.a, self.drho, self.xs
+        if self.size > 1:
+            cols = np.column_stack([x, vh, a, rhoh, drho, xs])
+            cols, _ = self.decomp.migrate(cols)
+            if self.decomp.rebalance_every and (self.steps + 1) % self.decomp.rebalance_every == 0:
+                if self.decomp.rebalance(cols[:, 0]):
+                    cols, _ = self.decomp.migrate(cols)
+            x = np.ascontiguousarray(cols[:, 0:2]); vh = np.ascontiguousarray(cols[:, 2:4])
+            a = np.ascontiguousarray(cols[:, 4:6]); rhoh = np.ascontiguousarray(cols[:, 6])
+            drho = np.ascontiguousarray(cols[:, 7]); xs = np.ascontiguousarray(cols[:, 8:10])
+        if (self.steps + 1) % self.resort_every == 0:
+            o = self._perm_cell_order(x)
+            x, vh, a, rhoh, drho, xs = (np.ascontiguousarray(q[o]) for q in (x, vh, a, rhoh, drho, xs))
+        n = x.shape[0]
+        vsx = np.empty(n); vsy = np.empty(n); rhos = np.empty(n)
+        integrate.predict(vh, rhoh, a, drho, dt, vsx, vsy, rhos)
+        t2 = time.perf_counter()
+        td["migrate"] += t2 - t1
+        ax, ay, drn, xsx, xsy = self._evaluate(x, vsx, vsy, rhos)
+        t3 = time.perf_counter()
+        if self.v.shape[0] != n:
+            self.v = np.empty((n, 2)); self.rho = np.empty(n); self.p = np.empty(n)
+        self.x = x
+        self.a = np.empty((n, 2)); self.drho = np.empty(n)
+        integrate.final_kick(vh, rhoh, ax, ay, drn, self.g[0], self.g[1], dt, self.rho0, self.B,
+                             self.gamma, self.v, self.a, self.rho, self.drho, self.p)
+        self.xs = np.column_stack([xsx, xsy])
+        self._mark()
+        self.steps += 1
+        t4 = time.perf_counter()
+        td["integrate"] += t4 - t3
+        self._t_sph += t4 - t_start
+
+    # ------------------------------------------------------------------ coupling helpers
+    def neighbours_near(self, points, radius) -> np.ndarray:
+        """Local (owned) particle indices within ``radius`` of any of ``points`` (k, 2), sorted,
+        each once (cell list built on the current positions; local, no communication)."""
+        return neighbours.near(points, float(radius), self.x, self.cs)
+
+    def gradient(self, idx, field: str) -> np.ndarray:
+        """SPH gradient (k, 2) of ``field`` ("p" or "rho") at owned particles ``idx`` (Eq. 22),
+        in the renormalised difference form (Randles & Libersky 1996; Bonet & Lok 1999)
+
+            grad f_i = L_i sum_j V_j (f_j - f_i) grad_i W_ij,
+            L_i = [sum_j V_j (x_j - x_i) (x) grad_i W_ij]^-1,   V_j = m / rho_j,
+
+        over the fluid neighbours (owned and halo, no mirror particles), which is exact for a
+        linear field even where the support is cut by a free surface, a wall or the structure
+        (where relocated particles sit); the plain sum would be about halved there, and mirror
+        particles, carrying the pressure of their originals, would make P even about a wall.
+        Uses the neighbour data of the last rate evaluation (positions at the end of the last
+        step, before any relocation; its predicted rho*, P*).  Local, no communication."""
+        if field not in ("p", "rho"):
+            raise ValueError(f"gradient field {field!r}: expected 'p' or 'rho'")
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+        if idx.size == 0:
+            return np.zeros((0, 2))
+        S = self._src
+        sx, sy, srho, spr, start, pos = S[0], S[1], S[4], S[5], S[8], S[9]
+        f = srho if field == "rho" else spr * srho * srho
+        return rates.sph_gradient(pos[idx], f, sx, sy, srho, S[7], start, *self._grid.params(), self.h, self.mass)
+
+    # ------------------------------------------------------------------ probes
+    def _allreduce(self, val, op):
+        if self.comm is None:
+            return val
+        from mpi4py import MPI
+        return self.comm.allreduce(val, op={"max": MPI.MAX, "sum": MPI.SUM, "min": MPI.MIN}[op])
+
+    def water_level(self, x0: float) -> float:
+        """Free-surface height at x0: the highest particle centre within |x - x0| < h, plus
+        dx/2 (the particle's half cell: a column of k particles on a floor at 0 reads k dx).
+        NaN where no particle is in that column (dry)."""
+        sel = np.abs(self.x[:, 0] - x0) < self.h
+        top = float(self.x[sel, 1].max()) if sel.any() else -math.inf
+        top = self._allreduce(top, "max")
+        return top + 0.5 * self.dx if math.isfinite(top) else math.nan
+
+    def pressure_at(self, point) -> float:
+        """Shepard-normalised SPH interpolation of P at a point:
+        P(x) = sum_j V_j P_j W(x - x_j) / sum_j V_j W(x - x_j), V_j = m / rho_j, over the fluid
+        particles (no mirrors); 0 (gauge, atmosphere) where no particle is within 2h."""
+        px, py = float(point[0]), float(point[1])
+        d = self.x - np.array([px, py])
+        r = np.sqrt(np.einsum("ij,ij->i", d, d))
+        sel = r < 2.0 * self.h
+        q = r[sel] / self.h
+        ad = alpha_d(self.h)
+        w = np.where(q < 1.0, ad * (2.0 / 3.0 - q ** 2 + 0.5 * q ** 3), ad * (2.0 - q) ** 3 / 6.0)
+        vol = self.mass / self.rho[sel]
+        num = self._allreduce(float(np.sum(vol * w * self.p[sel])), "sum")
+        den = self._allreduce(float(np.sum(vol * w)), "sum")
+        return num / den if den > 0.0 else 0.0
+
+    def probe(self, probe) -> float:
+        """"water_level" at probe.point[0], "pressure" at probe.point (collective)."""
+        if probe.quantity == "water_level":
+            return self.water_level(probe.point[0])
+        if probe.quantity == "pressure":
+            return self.pressure_at(probe.point)
+        raise ValueError(f"probe {probe.name}: the fluid has no quantity {probe.quantity!r}")
+
+    # ------------------------------------------------------------------ diagnostics
+    def kinetic_energy(self) -> float:
+        return self._allreduce(0.5 * self.mass * float(np.sum(self.v ** 2)), "sum")
+
+    def gather(self, *names):
+        """Global arrays (concatenated in rank order) of the named fields, on every rank."""
+        out = []
+        for nm in names:
+            a = getattr(self, nm)
+            if self.comm is not None:
+                a = np.concatenate(self.comm.allgather(a))
+            out.append(a)
+        return out
+
+    def mean_neighbours(self) -> float:
+        """Mean number of particles (fluid and mirror, self included) within 2h of an owned
+        particle, at the last evaluation."""
+        S = self._src
+        cnt = rates.count_neighbours(S[0], S[1], S[7], S[8], *self._grid.params(), self.h)
+        tot = self._allreduce(float(cnt.sum()), "sum")
+        return tot / self.n_global
+
+    # ------------------------------------------------------------------ output
+    def write_frame(self, t: float, outdir: str) -> None:
+        """ParaView particle file <outdir>/fluid_<k>.vtu (velocity, pressure, density) and the
+        series <outdir>/fluid.pvd (collective; rank 0 writes)."""
+        x, v, p, rho = self.x, self.v, self.p, self.rho
+        if self.comm is not None:
+            parts = self.comm.gather((x, v, p, rho), root=0)
+            if self.rank == 0:
+                x, v, p, rho = (np.concatenate([q[i] for q in parts]) for i in range(4))
+        if self.rank == 0:
+            os.makedirs(outdir, exist_ok=True)
+            name = f"fluid_{self.frames_written:05d}.vtu"
+            frames.write_vtu(os.path.join(outdir, name), x, {"velocity": v, "pressure": p, "density": rho})
+            frames.update_pvd(os.path.join(outdir, "fluid.pvd"), float(t), name)
+        self.frames_written += 1
+
+    # ------------------------------------------------------------------ checkpoint
+    def get_state(self) -> dict:
+        """This rank's state (per rank, symmetric with set_state on the same number of ranks):
+        the owned arrays, the rates of the last evaluation, the slab cuts and the counters.
+        Resuming from it reproduces the uninterrupted run bit for bit."""
+        return {"x": self.x.copy(), "v": self.v.copy(), "a": self.a.copy(), "rho": self.rho.copy(),
+                "drho": self.drho.copy(), "xs": self.xs.copy(), "p": self.p.copy(),
+                "cuts": self.decomp.cuts.copy(),
+                "counters": np.array([self.steps, self.frames_written, self.size], np.int64)}
+
+    def set_state(self, state: dict) -> None:
+        steps, frames_written, size = (int(c) for c in state["counters"])
+        if size != self.size:
+            raise ValueError(f"fluid state from {size} rank(s) cannot be resumed on {self.size}")
+        for k in ("x", "v", "a", "xs"):
+            setattr(self, k, np.ascontiguousarray(state[k], dtype=np.float64).reshape(-1, 2))
+        for k in ("rho", "drho", "p"):
+            setattr(self, k, np.ascontiguousarray(state[k], dtype=np.float64).reshape(-1))
+        self.decomp.cuts = np.asarray(state["cuts"], dtype=np.float64).copy()
+        self.steps, self.frames_written = steps, frames_written
+        self._mark()
+        # neighbour data for gradient() at the restored positions
+        self._evaluate(self.x, self.v[:, 0].copy(), self.v[:, 1].copy(), self.rho)

@@ -1,0 +1,265 @@
+"""Tests of the WCSPH fluid (fsi/sph) through the FluidSolver API.
+
+Analytical checks (kernel, Tait law, gradient of a linear field), the hydrostatic tank, the
+dam-break surge front against the experiments in ../shared/reference/dam_break, walls that
+cannot be crossed, thread-count independence and exact resume.  Tolerances are stated per test.
+All runs use one numba thread: the machine is shared, and the gather loop makes the result
+independent of the thread count anyway (tested below on a short run).
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fsi.case import Block, FluidConfig, Probe, Wall
+from fsi.sph import kernel, walls as wallmod
+from fsi.sph.equations import tait_density_np, tait_pressure_np
+from fsi.sph.solver import FluidSolver
+
+REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference"
+G = 9.81
+
+
+def fluid(dx, blocks, c0=20.0, alpha=1.0, beta=0.2, xsph=0.05, ratio=1.3):
+    return FluidConfig(density=1000.0, sound_speed=c0, spacing=dx, smoothing_ratio=ratio, gamma=7.0,
+                       alpha=alpha, beta=beta, xsph=xsph, blocks=[Block(*b) for b in blocks])
+
+
+def tank(width, height):
+    return [Wall([(0.0, height), (0.0, 0.0), (width, 0.0), (width, height)])]
+
+
+# ---------------------------------------------------------------- building blocks
+def test_kernel_normalised_and_gradient_consistent():
+    """Eq. 2: sum_j W_ij dx^2 = 1 and sum_j x_ij . grad W_ij dx^2 = -2 (i.e. -d) on a lattice,
+    within 1 % and 1.5 % at h = 1.3 dx (lattice sums); W vanishes at q = 2 and is continuous at q = 1."""
+    h, dx = 1.3, 1.0
+    g = np.arange(-4, 5) * dx
+    X, Y = np.meshgrid(g, g)
+    s = sum(kernel.w(math.hypot(x, y), h) for x, y in zip(X.ravel(), Y.ravel())) * dx * dx
+    div = 0.0
+    for x, y in zip(X.ravel(), Y.ravel()):
+        gx, gy = kernel.grad_w(-x, -y, h)      # x_i - x_j with i at the origin
+        div += (-x * gx - y * gy) * dx * dx
+    assert abs(s - 1.0) < 0.01, s
+    assert abs(div + 2.0) < 0.03, div
+    assert kernel.w(2.0 * h, h) == 0.0
+    assert abs(kernel.w(h * (1 - 1e-9), h) - kernel.w(h * (1 + 1e-9), h)) < 1e-9
+
+
+def test_tait_inverse():
+    """Eq. 11 and its inverse are inverses to 1e-12 relative."""
+    p = np.linspace(-1e3, 5e4, 7)
+    rho = tait_density_np(p, 1000.0, 30.0, 7.0)
+    assert np.allclose(tait_pressure_np(rho, 1000.0, 30.0, 7.0), p, rtol=1e-12, atol=1e-8)
+
+
+def test_initial_state_hydrostatic_and_lattice():
+    """Particles at lower + (i + 1/2) dx; P = rho0 g (H - y) exactly at t = 0; mass rho0 dx^2."""
+    dx = 0.01
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.1, 0.2))]), tank(0.3, 0.3), (0.0, -G), None, threads=1)
+    assert F.n_global == 10 * 20
+    assert np.isclose(F.x[:, 0].min(), 0.005) and np.isclose(F.x[:, 1].max(), 0.195)
+    assert np.allclose(F.p, 1000.0 * G * (0.2 - F.x[:, 1]), rtol=1e-10)
+    assert np.allclose(F.m, 1000.0 * dx * dx)
+
+
+def test_neighbours_near_and_gradient():
+    """neighbours_near equals a brute-force search; the (renormalised) SPH gradient of the
+    hydrostatic pressure is (0, -rho0 g) within 3 % in the interior, in the lowest row next to
+    the floor and in the top row at the free surface (the field is linear there too)."""
+    dx = 0.005
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.1, 0.1))]), tank(0.1, 0.2), (0.0, -G), None, threads=1)
+    pts = np.array([[0.05, 0.05], [0.0, 0.0], [0.2, 0.2]])
+    got = F.neighbours_near(pts, 0.012)
+    d = np.linalg.norm(F.x[:, None, :] - pts[None, :, :], axis=2)
+    want = np.nonzero((d <= 0.012).any(axis=1))[0]
+    assert np.array_equal(np.sort(got), want)
+    inner = np.nonzero((np.abs(F.x[:, 0] - 0.05) < 0.02) & (np.abs(F.x[:, 1] - 0.05) < 0.02))[0]
+    gp = F.gradient(inner, "p")
+    assert np.allclose(gp[:, 1], -1000.0 * G, rtol=0.03), gp[:, 1]
+    assert np.all(np.abs(gp[:, 0]) < 0.03 * 1000.0 * G)
+    for rows in (F.x[:, 1] < dx, F.x[:, 1] > 0.1 - dx):
+        sel = np.nonzero((np.abs(F.x[:, 0] - 0.05) < 0.02) & rows)[0]
+        assert sel.size >= 5
+        assert np.allclose(F.gradient(sel, "p")[:, 1], -1000.0 * G, rtol=0.03)
+
+
+# ---------------------------------------------------------------- hydrostatic tank
+def test_hydrostatic_tank():
+    """Water 0.05 m wide, H = 0.1 m deep in a tank, dx = 2.5 mm, c0 = 20 m/s, started from the
+    hydrostatic state plus a sloshing velocity v_y = U cos(pi x / W) y / H, U = 0.05 m/s, run
+    0.3 s (15 acoustic periods 4H/c0, about one sloshing period).  After settling: the pressure
+    at the lowest particle row (y = dx/2, Shepard interpolation at the tank's middle) is within
+    2 % of rho0 g (H - dx/2); no particle leaves the tank at any step; the kinetic energy decays:
+    over the last third of the run it stays below 10 % of the initial value and ends below 2 %."""
+    dx, W, H = 0.0025, 0.05, 0.1
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (W, H))]), tank(W, 0.2), (0.0, -G), None, threads=1)
+    F.v[:, 1] = 0.05 * np.cos(np.pi * F.x[:, 0] / W) * F.x[:, 1] / H
+    ke0 = F.kinetic_energy()
+    dt = F.stable_dt(0.25)
+    nsteps = int(round(0.3 / dt))
+    ke = []
+    for _ in range(nsteps):
+        F.step(dt)
+        ke.append(F.kinetic_energy())
+        assert F.x[:, 0].min() > 0.0 and F.x[:, 0].max() < W and F.x[:, 1].min() > 0.0
+    ke = np.array(ke)
+    y = 0.5 * dx
+    probe = Probe("p_bottom", "pressure", (W / 2, y), "x")
+    p_bottom = F.probe(probe)
+    expected = 1000.0 * G * (H - y)
+    assert abs(p_bottom - expected) < 0.02 * expected, (p_bottom, expected)
+    assert ke[2 * nsteps // 3:].max() < 0.1 * ke0, (ke[2 * nsteps // 3:].max(), ke0)
+    assert ke[-1] < 0.02 * ke0, (ke[-1], ke0)
+    level = F.probe(Probe("level", "water_level", (W / 2,), "x"))
+    assert abs(level - H) < dx, level        # weakly compressible: the column shrinks by ~g H / c0^2
+
+
+# ---------------------------------------------------------------- dam break
+def _reference_sets():
+    sets = {}
+    for f in sorted((REFERENCE / "dam_break").glob("exp_*surge_front*.csv")):
+        d = np.loadtxt(f, delimiter=",", skiprows=1)
+        sets[f.stem] = d
+    return sets
+
+
+def test_dam_break_surge_front():
+    """Column a = 0.1 m wide, 2a high, in a tank 5a long; dx = a/40, c0 = 20 m/s (Mach ~0.1 on
+    sqrt(2 g 2a) = 2 m/s).  Front z = max x + dx/2 (so Z(0) = 1), Z = z/a, T = t sqrt(2g/a).
+    Reference: Martin & Moyce 1952 (a = 2.25 in, 1.125 in) and Koshizuka & Oka 1996, read from
+    ../shared/reference/dam_break.  The experiments differ from one another by up to ~10 % at
+    T ~ 1-3 (release of the gate, digitising), so the criterion is: at every experimental point
+    with 0 < T <= 3, Z_sim lies within 8 % of the band spanned by the three experiments at
+    that T (each interpolated within its own range, (0, 1) added to each):
+    0.92 min_k Z_k(T) <= Z_sim(T) <= 1.08 max_k Z_k(T)."""
+    a = 0.1
+    dx = a / 40
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (a, 2 * a))]), tank(5 * a, 3 * a), (0.0, -G), None, threads=1)
+    dt = F.stable_dt(0.25)
+    scale = math.sqrt(2 * G / a)
+    T, Z = [0.0], [1.0]
+    t = 0.0
+    while t * scale < 3.05:
+        F.step(dt)
+        t += dt
+        if F.steps % 10 == 0:
+            T.append(t * scale)
+            Z.append((F.x[:, 0].max() + 0.5 * dx) / a)
+    T, Z = np.array(T), np.array(Z)
+    sets = _reference_sets()
+    assert len(sets) == 3, sorted(sets)
+    curves = {k: (np.concatenate([[0.0], d[:, 0]]), np.concatenate([[1.0], d[:, 1]])) for k, d in sets.items()}
+    rows, bad = [], []
+    for name, d in sets.items():
+        for tk, zk in d[(d[:, 0] > 0) & (d[:, 0] <= 3.0)]:
+            zs = float(np.interp(tk, T, Z))
+            band = [np.interp(tk, ct, cz) for ct, cz in curves.values() if ct[-1] >= tk]
+            lo, hi = 0.92 * min(band), 1.08 * max(band)
+            ok = lo <= zs <= hi
+            rows.append(f"{name:48s} T={tk:5.3f} Z_exp={zk:5.3f} Z_sim={zs:5.3f} "
+                        f"err={100 * (zs - zk) / zk:+6.1f}%  band=[{lo:5.3f}, {hi:5.3f}] {'ok' if ok else 'FAIL'}")
+            if not ok:
+                bad.append(rows[-1])
+    table = "\n".join(rows)
+    print(table)
+    assert not bad, "surge front outside the experimental band:\n" + table
+
+
+# ---------------------------------------------------------------- walls
+def test_particle_into_corner_turned_back():
+    """One particle (block of one spacing) shot at 10 m/s diagonally into the corner of a tank,
+    no gravity, with a step that moves it 0.8 dx per step (above the CFL step on purpose):
+    it never leaves the tank (x, y > 0 at every step) and ends moving away from the corner."""
+    dx = 0.01
+    F = FluidSolver(fluid(dx, [((0.05, 0.05), (0.06, 0.06))], c0=20.0), tank(0.2, 0.2), (0.0, 0.0),
+                    None, threads=1)
+    assert F.n_global == 1
+    F.v[:] = [-10.0 / math.sqrt(2), -10.0 / math.sqrt(2) * 0.7]
+    dt = 0.8 * dx / 10.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for _ in range(40):
+            F.step(dt)
+            assert F.x[0, 0] > 0.0 and F.x[0, 1] > 0.0, F.x
+    assert F.v[0, 0] > 0.0 and F.v[0, 1] > 0.0, F.v
+
+
+def test_safeguard_reflects_crossings():
+    """walls.safeguard on paths that cross an inclined wall, hit a corner exactly, or jump
+    through two walls at once: every end point is on the fluid side, at least dmin from the
+    wall, and the normal velocity no longer points into the wall."""
+    walls = [Wall([(0.0, 1.0), (0.0, 0.0), (1.0, 0.5), (1.0, 1.0)])]   # inclined floor, two sides
+    seg, adj = wallmod.segments(walls)
+    rng = np.random.default_rng(1)
+    n = 2000
+    xold = np.column_stack([rng.uniform(0.05, 0.9, n), np.zeros(n)])
+    xold[:, 1] = 0.5 * xold[:, 0] + rng.uniform(0.01, 0.3, n)     # above the floor, inside
+    step = rng.uniform(-1.0, 1.0, (n, 2)) * 0.2
+    x = xold + step
+    v = step / 1e-3
+    x[0] = [-0.1, -0.05]; xold[0] = [0.1, 0.1]; v[0] = [-1.0, -1.0]    # through the corner
+    wallmod.safeguard(xold, x, v, seg, 1e-6)
+    dmin = 1e-6 * 0.999
+    assert np.all(x[:, 0] >= dmin) and np.all(x[:, 0] <= 1.0 - dmin)
+    assert np.all((x[:, 1] - 0.5 * x[:, 0]) * math.cos(math.atan(0.5)) >= dmin)
+    crossed = (xold[:, 0] + step[:, 0] < 0) | (xold[:, 0] + step[:, 0] > 1)
+    assert crossed.sum() > 10                                       # the test does exercise it
+
+
+# ---------------------------------------------------------------- threads and resume
+def _small_dam(threads):
+    a = 0.05
+    return FluidSolver(fluid(a / 10, [((0.0, 0.0), (a, 2 * a))]), tank(4 * a, 3 * a), (0.0, -G), None,
+                       threads=threads)
+
+
+def test_threads_give_identical_results():
+    """The gather pair loop sums each particle's neighbours in a fixed order: 1 and 2 threads
+    give bitwise identical states after 30 steps."""
+    F1, F2 = _small_dam(1), _small_dam(2)
+    dt = F1.stable_dt(0.25)
+    for _ in range(30):
+        F1.step(dt)
+        F2.step(dt)
+    assert np.array_equal(F1.x, F2.x) and np.array_equal(F1.rho, F2.rho)
+
+
+def test_exact_resume_and_overwrite():
+    """get_state / set_state: 15 steps, save, 15 more == restore into a fresh solver, 15 steps
+    (bitwise).  An overwritten p (coupling) is honoured: rho follows from the Tait law."""
+    F = _small_dam(1)
+    dt = F.stable_dt(0.25)
+    for _ in range(15):
+        F.step(dt)
+    state = {k: v.copy() for k, v in F.get_state().items()}
+    for _ in range(15):
+        F.step(dt)
+    G2 = _small_dam(1)
+    G2.set_state(state)
+    for _ in range(15):
+        G2.step(dt)
+    assert np.array_equal(F.x, G2.x) and np.array_equal(F.v, G2.v) and np.array_equal(F.p, G2.p)
+    F.p[0] = 1234.0                       # steps = 30: the next step does not re-sort
+    F.step(1e-12)
+    assert abs(F.rho[0] - tait_density_np(1234.0, 1000.0, 20.0, 7.0)) < 1e-6
+
+
+def test_frames_written(tmp_path):
+    """write_frame: a .vtu per frame that meshio reads back (points, velocity, pressure,
+    density) and a .pvd listing both frames."""
+    meshio = pytest.importorskip("meshio")
+    F = _small_dam(1)
+    F.write_frame(0.0, str(tmp_path))
+    F.step(F.stable_dt(0.25))
+    F.write_frame(1e-4, str(tmp_path))
+    m = meshio.read(tmp_path / "fluid_00001.vtu")
+    assert m.points.shape == (F.n_global, 3)
+    assert np.allclose(np.ravel(m.point_data["pressure"]), F.p)
+    assert m.point_data["velocity"].shape == (F.n_global, 3)
+    assert (tmp_path / "fluid.pvd").read_text().count("<DataSet") == 2

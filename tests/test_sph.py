@@ -263,3 +263,25 @@ def test_frames_written(tmp_path):
     assert np.allclose(np.ravel(m.point_data["pressure"]), F.p)
     assert m.point_data["velocity"].shape == (F.n_global, 3)
     assert (tmp_path / "fluid.pvd").read_text().count("<DataSet") == 2
+
+
+# ---------------------------------------------------------------- end to end
+def test_runner_hydrostatic_case(tmp_path):
+    """``python -m fsi.run cases/hydrostatic_tank.toml`` for 0.1 s: status ok, sph_seconds
+    reported, and the probes within 2 % of rho0 g (H - y) (p_bottom at y = dx/2: 968.7 Pa,
+    p_mid at y = H/2: 490.5 Pa) and the level within dx/2 of H = 0.1 m at every output row."""
+    import csv
+    import json
+
+    from conftest import run_fsi
+    out = tmp_path / "run"
+    r = run_fsi(["cases/hydrostatic_tank.toml", "--out", out, "--set", "run.end_time=0.1"], timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["sph_seconds"] > 0 and summary["fluid_particles"] == 1600
+    rows = list(csv.DictReader(open(out / "probes.csv")))
+    assert len(rows) >= 20
+    for row in rows:
+        assert abs(float(row["p_bottom"]) - 968.7) < 0.02 * 968.7, row
+        assert abs(float(row["p_mid"]) - 490.5) < 0.02 * 490.5, row
+        assert abs(float(row["level"]) - 0.1) < 0.00125, row

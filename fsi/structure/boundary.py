@@ -1,0 +1,125 @@
+"""The wetted surface of the structure, identical on every MPI rank.
+
+All exterior edges except the clamped ones.  Each facet contributes its DOF
+nodes in order along the edge: Q1 one segment (vertex, vertex); Q2 two
+segments (vertex, mid node) and (mid node, vertex), found topologically from the
+element's facet-closure DOFs, so curved (9-node) geometry works too.  Segments
+are oriented so that the outward normal is (dy, -dx)/l: the boundary is
+traversed with the body on the left (counter-clockwise around the body).
+
+MPI: every rank extracts its owned exterior facets; the (global node, reference
+point) lists are gathered to all ranks and numbered by increasing global node
+index.  Deformed positions are gathered at each call of :meth:`Surface.update`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fsi.structure import dolfinx_compat as compat
+from fsi.structure.mesh import EDGE_TAGS
+
+
+@dataclass
+class Surface:
+    points_ref: np.ndarray          # (n, 2) reference coordinates
+    points: np.ndarray              # (n, 2) deformed coordinates (refreshed by update)
+    segments: np.ndarray            # (m, 2) int indices into points, outward normal (dy, -dx)/l
+    dofs: np.ndarray                # (n, 2) global PETSc indices of x, y DOFs in K / r
+    edges: np.ndarray               # (m,) EDGE_TAGS value of each segment's edge (0: untagged)
+    # private gather plan
+    _local_nodes: np.ndarray = field(default=None, repr=False)   # local node indices this rank sends
+    _slots: list = field(default=None, repr=False)               # per rank: positions in points
+
+    @property
+    def normals(self) -> np.ndarray:
+        """(m, 2) outward unit normals of the segments in the deformed configuration."""
+        d = self.points[self.segments[:, 1]] - self.points[self.segments[:, 0]]
+        n = np.stack([d[:, 1], -d[:, 0]], axis=1)
+        return n / np.linalg.norm(n, axis=1)[:, None]
+
+
+def build_surface(V, facet_tags, clamped: tuple[str, ...]) -> Surface:
+    msh = V.mesh
+    comm = msh.comm
+    tdim = msh.topology.dim
+    fdim = tdim - 1
+    msh.topology.create_connectivity(fdim, tdim)
+    msh.topology.create_connectivity(tdim, fdim)
+    ext = compat.exterior_facets(msh)
+    tag_of = dict(zip(facet_tags.indices.tolist(), facet_tags.values.tolist()))
+    skip = {EDGE_TAGS[e] for e in clamped}
+    layout = V.dofmap.dof_layout
+    closure = [list(layout.entity_closure_dofs(fdim, i)) for i in range(4)]
+    X = V.tabulate_dof_coordinates()[:, :2]
+    imap = V.dofmap.index_map
+    gnode = imap.local_to_global(np.arange(imap.size_local + imap.num_ghosts, dtype=np.int32))
+
+    segs, seg_edge = [], []
+    for f in ext:
+        tag = tag_of.get(int(f), 0)
+        if tag in skip:
+            continue
+        c = compat.connectivity_links(msh, fdim, tdim, f)[0]
+        lf = list(compat.connectivity_links(msh, tdim, fdim, c)).index(f)
+        cd = V.dofmap.cell_dofs(c)
+        nodes = [cd[j] for j in closure[lf]]            # vertex, vertex, (interior nodes)
+        chain = [nodes[0]] + nodes[2:] + [nodes[1]]
+        centre = X[cd].mean(axis=0)
+        a, b = X[chain[0]], X[chain[-1]]
+        mid = 0.5 * (a + b)
+        n = np.array([b[1] - a[1], -(b[0] - a[0])])
+        if np.dot(n, mid - centre) < 0:
+            chain = chain[::-1]
+        for p, q in zip(chain[:-1], chain[1:]):
+            segs.append((p, q))
+            seg_edge.append(tag)
+    segs = np.asarray(segs, dtype=np.int64).reshape(-1, 2)
+    local_nodes = np.unique(segs) if len(segs) else np.zeros(0, dtype=np.int64)
+
+    # gather (global node, ref coords) and segments in global node numbers
+    mine = (gnode[local_nodes], X[local_nodes], gnode[segs], np.asarray(seg_edge, dtype=np.int32))
+    allp = comm.allgather(mine)
+    g_all = np.concatenate([p[0] for p in allp])
+    x_all = np.concatenate([p[1] for p in allp]).reshape(-1, 2)
+    order = np.unique(g_all, return_index=True)
+    gids, first = order
+    points_ref = x_all[first]
+    index = {int(g): i for i, g in enumerate(gids)}
+    segments = np.array([[index[int(a)], index[int(b)]] for p in allp for a, b in p[2]],
+                        dtype=np.int64).reshape(-1, 2)
+    edges = np.concatenate([p[3] for p in allp]) if allp else np.zeros(0, np.int32)
+    # deterministic segment order: by first point then second
+    so = np.lexsort((segments[:, 1], segments[:, 0]))
+    segments, edges = segments[so], edges[so]
+    dofs = np.stack([2 * gids, 2 * gids + 1], axis=1).astype(np.int64)
+
+    # gather plan: rank r sends the values of the points it is the first to list
+    offs = np.cumsum([0] + [len(p[0]) for p in allp])
+    taken = np.zeros(len(gids), dtype=bool)
+    slots, send = [], None
+    for r, p in enumerate(allp):
+        pos = np.array([index[int(g)] for g in p[0]], dtype=np.int64)
+        sel = ~taken[pos]
+        taken[pos[sel]] = True
+        slots.append(pos[sel])
+        if r == comm.rank:
+            send = local_nodes[sel]
+    surf = Surface(points_ref.copy(), points_ref.copy(), segments, dofs, edges,
+                   _local_nodes=send, _slots=slots)
+    return surf
+
+
+def update_points(surf: Surface, u) -> Surface:
+    """points = points_ref + u at the surface nodes (collective)."""
+    bs = 2
+    vals = u.x.array.reshape(-1, bs)[surf._local_nodes]
+    comm = u.function_space.mesh.comm
+    if comm.size == 1:
+        surf.points[surf._slots[0]] = surf.points_ref[surf._slots[0]] + vals
+        return surf
+    allv = comm.allgather(vals)
+    for slot, v in zip(surf._slots, allv):
+        surf.points[slot] = surf.points_ref[slot] + v
+    return surf

@@ -1,0 +1,82 @@
+"""Natural frequencies: the generalised eigenproblem K0 x = omega^2 M x (PETSc plumbing).
+
+K0 is the tangent stiffness at u = 0, M the consistent mass, both with the
+clamped DOFs' rows and columns zeroed and 1 (K0) / 0 (M) on their diagonal, so
+constrained DOFs give infinite eigenvalues, far from the shift.  Solved by SLEPc
+(Krylov-Schur, shift-and-invert at 0 with MUMPS) when slepc4py is installed, else
+by scipy ``eigsh`` (shift-invert at 0) on the matrices gathered to rank 0.
+"""
+from __future__ import annotations
+
+import numpy as np
+from petsc4py import PETSc
+
+
+def smallest_eigenvalues(K, M, n: int, comm, method: str = "auto") -> np.ndarray:
+    """The n smallest eigenvalues lambda = omega^2 (same on all ranks)."""
+    if method in ("auto", "slepc"):
+        try:
+            from slepc4py import SLEPc                   # noqa: F401
+        except ImportError:
+            if method == "slepc":
+                raise
+        else:
+            return _slepc(K, M, n, comm)
+    return _scipy(K, M, n, comm)
+
+
+def _slepc(K, M, n, comm):
+    from slepc4py import SLEPc
+    eps = SLEPc.EPS().create(comm)
+    eps.setOperators(K, M)
+    eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
+    eps.setDimensions(nev=n)
+    eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
+    eps.setTarget(0.0)
+    st = eps.getST()
+    st.setType(SLEPc.ST.Type.SINVERT)
+    ksp = st.getKSP()
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("lu")
+    pc.setFactorSolverType("mumps")
+    eps.setTolerances(1e-12, 200)
+    eps.solve()
+    nconv = eps.getConverged()
+    if nconv < n:
+        raise RuntimeError(f"SLEPc found {nconv} of {n} eigenvalues")
+    vals = np.sort(np.array([eps.getEigenvalue(i).real for i in range(nconv)]))[:n]
+    eps.destroy()
+    return vals
+
+
+def _csr_gather(A, comm):
+    import scipy.sparse as sp
+    r0, r1 = A.getOwnershipRange()
+    ia, ja, a = A.getValuesCSR()
+    rows = np.repeat(np.arange(r0, r1), np.diff(ia))
+    parts = comm.gather((rows, ja, a), root=0)
+    if comm.rank != 0:
+        return None
+    N = A.getSize()[0]
+    r = np.concatenate([p[0] for p in parts])
+    c = np.concatenate([p[1] for p in parts])
+    v = np.concatenate([p[2] for p in parts])
+    return sp.csr_matrix((v, (r, c)), shape=(N, N))
+
+
+def _scipy(K, M, n, comm):
+    import scipy.sparse.linalg as sla
+    Ks, Ms = _csr_gather(K, comm), _csr_gather(M, comm)
+    vals = None
+    if comm.rank == 0:
+        free = np.flatnonzero(Ms.diagonal() != 0.0)
+        Kf, Mf = Ks[free][:, free], Ms[free][:, free]
+        vals = np.sort(sla.eigsh(Kf.tocsc(), k=n, M=Mf.tocsc(), sigma=0.0,
+                                 which="LM", return_eigenvectors=False))
+    return comm.bcast(vals, root=0)
+
+
+def frequencies_hz(eigenvalues: np.ndarray) -> np.ndarray:
+    """f = sqrt(lambda)/(2 pi)."""
+    return np.sqrt(np.maximum(eigenvalues, 0.0)) / (2.0 * np.pi)

@@ -1,0 +1,606 @@
+"""``StructureSolver``: plane-strain, total-Lagrangian, hyperelastic FEM in dolfinx.
+
+Physics (METHOD.md Sec. 2; the laws in :mod:`fsi.structure.material`, the time
+integrators and the damping fit in :mod:`fsi.structure.dynamics`):
+
+    M a + C v + f_int(u) = f_ext(t),     f_int(u) = int_Omega0 P(F(u)) : Grad w dX
+    f_ext = int rho g . w dX + sum_loads s(t) int_edge T . w dS        (dead loads)
+
+    M = int rho du . w dX (consistent),  C = b0 M + b1 K0 (Rayleigh, Eq. 13),
+    K0 = d f_int/du at u = 0.  Newton on K_eff = dR/dU (see dynamics.py).
+
+Quadrature: 2k-point-degree Gauss (2x2 for Q1, 3x3 for Q2): exact for the mass and
+the linear stiffness; Q1 is thus fully integrated and shear-locks in bending
+as in the paper (METHOD.md: "about 10 % too stiff" at 4 cells through the thickness).
+
+Performance: the forms are compiled once (material constants are dolfinx
+Constants, so one JIT kernel serves every case); the matrices K_eff, M, K0, the
+vectors and the MUMPS KSP are created once and refilled.  Per Newton iteration
+the cost is one vector assembly of f_int, two mat-vecs (M, K0) and one
+back-substitution; the tangent is re-assembled and re-factorised only when
+needed (``newton``):
+
+* ``"full"``: every iteration (classical Newton, quadratic convergence);
+* ``"auto"`` (default for dynamics): modified Newton that keeps the last MUMPS
+  factorisation, also across time steps, while it converges fast; it
+  re-assembles/re-factorises at the current iterate when an iteration reduces
+  the residual by less than ``refactor_ratio`` (default 0.1), when dt changes,
+  and at the first step.  For the small steps of a coupled run K_eff is
+  dominated by 4/dt^2 M, so the old factor stays excellent and most steps cost
+  no factorisation at all.  Converged results are the same to the Newton tolerance.
+
+Static analysis (``solve_static``) always uses full Newton.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from fsi.case import CaseError
+from fsi.structure import dolfinx_compat as compat
+from fsi.structure import dynamics, material, modal
+from fsi.structure.boundary import Surface, build_surface, update_points
+from fsi.structure.mesh import EDGE_TAGS, build as build_mesh
+
+import dolfinx.fem as fem
+
+_SAME = PETSc.Mat.Structure.SAME_NONZERO_PATTERN
+
+
+class NewtonError(RuntimeError):
+    """Newton did not converge; ``.residuals`` holds the history."""
+
+    def __init__(self, msg, residuals):
+        super().__init__(msg)
+        self.residuals = residuals
+
+
+class StructureSolver:
+    """See INTERFACES.md.  All methods are collective."""
+
+    def __init__(self, cfg, gravity=(0.0, 0.0), comm=None, analysis: str = "dynamic", *,
+                 newton: str | None = None, refactor_ratio: float = 0.1,
+                 eigen_method: str = "auto", jit_options: dict | None = None):
+        self.cfg = cfg
+        self.comm = comm if comm is not None else MPI.COMM_WORLD
+        if analysis not in ("dynamic", "static"):
+            raise ValueError(f"analysis {analysis!r}")
+        self.analysis = analysis
+        self.newton = newton or ("auto" if analysis == "dynamic" else "full")
+        if self.newton not in ("auto", "full"):
+            raise ValueError(f"newton {self.newton!r}: 'auto' or 'full'")
+        self.refactor_ratio = refactor_ratio
+        self.eigen_method = eigen_method
+        self.timings = {"assembly": 0.0, "factorisation": 0.0, "solve": 0.0}
+        self.counts = {"factorisations": 0, "solves": 0}
+        self._static_factor = None
+
+        # ---------------------------------------------------------------- mesh, space
+        self.mesh_data = build_mesh(cfg.geometry, self.comm)
+        msh = self.mesh = self.mesh_data.mesh
+        deg = cfg.geometry.degree
+        V = self.V = compat.vector_space(msh, deg)
+        imap = V.dofmap.index_map
+        self._bs = V.dofmap.index_map_bs
+        self._nown = imap.size_local * self._bs
+        self.ndofs = imap.size_global * self._bs
+
+        def func(name):
+            f = fem.Function(V)
+            f.name = name
+            return f
+        self.u, self.v, self.a = func("displacement"), func("velocity"), func("acceleration")
+        self.un, self.vn, self.an = func("u_n"), func("v_n"), func("a_n")
+        wilson = cfg.integrator == "wilson"
+        self.ueq = func("u_eq") if wilson else self.u
+
+        # ---------------------------------------------------------------- clamps
+        fdim = msh.topology.dim - 1
+        clamp_facets = np.concatenate([self.mesh_data.edge_facets(e) for e in cfg.geometry.clamped]
+                                      or [np.zeros(0, np.int32)]).astype(np.int32)
+        nodes = compat.locate_dofs_topological(V, fdim, clamp_facets)
+        self.bc = compat.dirichletbc_zero(V, nodes)
+        self.bcs = [self.bc]
+        self._bc_local = compat.bc_owned_dofs(self.bc)            # unrolled, owned
+        if self.comm.allreduce(len(self._bc_local)) == 0 and analysis == "static":
+            raise CaseError("structure.geometry.clamped", list(cfg.geometry.clamped),
+                            "at least one clamped edge for a static analysis")
+
+        # ---------------------------------------------------------------- forms
+        lmbda, mu = material.lame(cfg.youngs_modulus, cfg.poisson_ratio)
+        self._lmbda, self._mu = compat.constant(msh, lmbda), compat.constant(msh, mu)
+        self._rho = compat.constant(msh, cfg.density)
+        self._g = compat.constant(msh, np.asarray(gravity, dtype=float))
+        self._cu = compat.constant(msh, 1.0)
+        md = {"quadrature_degree": 2 * deg}
+        dx = ufl.Measure("dx", domain=msh, metadata=md)
+        ds = ufl.Measure("ds", domain=msh, subdomain_data=self.mesh_data.facet_tags, metadata=md)
+        w, du = ufl.TestFunction(V), ufl.TrialFunction(V)
+        F = ufl.Identity(2) + ufl.grad(self.ueq)
+        P = material.first_piola(cfg.material, F, self._lmbda, self._mu)
+        r_int = ufl.inner(P, ufl.grad(w)) * dx
+        jit = jit_options
+        self._f_int_form = compat.form(r_int, jit)
+        self._tangent_form = compat.form(self._cu * ufl.derivative(r_int, self.ueq, du), jit)
+        self._mass_form = compat.form(self._rho * ufl.inner(du, w) * dx, jit)
+        grav_form = compat.form(self._rho * ufl.inner(self._g, w) * dx, jit)
+        trac_forms = []
+        for ld in cfg.loads:
+            T = compat.constant(msh, np.asarray(ld.traction, dtype=float))
+            trac_forms.append(compat.form(ufl.inner(T, w) * ds(EDGE_TAGS[ld.edge]), jit))
+
+        # ---------------------------------------------------------------- matrices, vectors
+        self.K = compat.create_matrix(self._tangent_form)          # effective tangent
+        self.M = compat.create_matrix(self._mass_form)
+        self.K0 = compat.create_matrix(self._tangent_form)
+        t0 = time.perf_counter()
+        compat.assemble_matrix_into(self.M, self._mass_form, self.bcs, 0.0)
+        compat.assemble_matrix_into(self.K0, self._tangent_form, self.bcs, 0.0)   # u = 0
+        self._f_int = compat.create_vector(self._f_int_form)
+        self._r = self.K.createVecLeft()
+        self._dU = self.K.createVecRight()
+        self._w = self.K.createVecRight()
+        self._tmp = self.K.createVecLeft()
+        tmpv = compat.create_vector(grav_form)
+        self._f_grav = compat.assemble_vector_into(tmpv, grav_form).array.copy()
+        self._f_loads = [compat.assemble_vector_into(tmpv, f).array.copy() for f in trac_forms]
+        for f in [self._f_grav] + self._f_loads:
+            f[self._bc_local] = 0.0
+        self.timings["assembly"] += time.perf_counter() - t0
+        self._feq = np.zeros(self._nown)
+        self._rstart = self.K.getOwnershipRange()[0]
+
+        self.ksp = self._lu(self.K, "fsi_structure_")
+
+        # ---------------------------------------------------------------- damping, state
+        self._freqs = None
+        self.rayleigh = (0.0, 0.0)
+        if analysis == "dynamic" and cfg.damping_ratio > 0.0:
+            w1, w2 = 2.0 * np.pi * self.natural_frequencies[:2]
+            self.rayleigh = dynamics.rayleigh_coefficients(cfg.damping_ratio, w1, w2)
+        self.t = 0.0
+        self.steps = 0
+        self._coef_cache = {}
+        self._factor_dt = None                # dt of the current factorisation (None: none)
+        self._factor_static = False
+        self._tangent_ueq = np.zeros(self._nown)
+        self._in_step = False
+        n = len(self.u.x.array)
+        self._ku, self._kv, self._ka, self._kav = (np.zeros(n) for _ in range(4))
+        self._surface = None
+        self._probe_cache = {}
+        self._writers = {}
+        if analysis == "dynamic":
+            self._initial_acceleration()
+
+    # ==================================================================== helpers
+    def _lu(self, A, prefix):
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setOptionsPrefix(prefix)
+        ksp.setOperators(A)
+        ksp.setType("preonly")
+        pc = ksp.getPC()
+        pc.setType("lu")
+        pc.setFactorSolverType("mumps")
+        ksp.setFromOptions()
+        return ksp
+
+    def _norm(self, a: np.ndarray) -> float:
+        s = float(np.dot(a, a))
+        if self.comm.size > 1:
+            s = self.comm.allreduce(s)
+        return s ** 0.5
+
+    def _f_ext(self, t: float, out: np.ndarray | None = None, factor: float | None = None):
+        """Dead loads at time t (ramps), or ``factor`` x all loads (static)."""
+        if out is None:
+            out = self._f_grav.copy()
+        else:
+            out[:] = self._f_grav
+        if factor is not None:
+            out *= factor
+        for ld, f in zip(self.cfg.loads, self._f_loads):
+            s = factor if factor is not None else dynamics.ramp(t, ld.ramp_time)
+            if s:
+                out += s * f
+        return out
+
+    def _coefficients(self, dt: float) -> dynamics.StepCoefficients:
+        c = self._coef_cache.get(dt)
+        if c is None:
+            if self.cfg.integrator == "wilson":
+                c = dynamics.wilson(dt, self.cfg.wilson_theta)
+            else:
+                c = dynamics.newmark(dt)
+            self._coef_cache = {dt: c}
+        return c
+
+    def _initial_acceleration(self):
+        """a0 = M^-1 (f_ext(0) - f_int(u0) - C v0) so that the integrator starts in
+        equilibrium (the average-acceleration rule otherwise oscillates)."""
+        t0 = time.perf_counter()
+        M1 = self.M.copy()
+        rows = (self._rstart + self._bc_local).astype(PETSc.IntType)
+        M1.zeroRowsColumns(rows, 1.0)
+        compat.assemble_vector_into(self._f_int, self._f_int_form)
+        b = M1.createVecLeft()
+        rhs = self._f_ext(self.t) - self._f_int.array
+        if self.rayleigh[1] or self.rayleigh[0]:
+            self._w.array[:] = self.v.x.array[:self._nown]
+            self.K0.mult(self._w, self._tmp)
+            self.M.mult(self._w, b)
+            rhs -= self.rayleigh[1] * self._tmp.array + self.rayleigh[0] * b.array
+        rhs[self._bc_local] = 0.0
+        b.array[:] = rhs
+        ksp = self._lu(M1, "fsi_structure_mass_")
+        x = M1.createVecRight()
+        ksp.solve(b, x)
+        self.a.x.array[:self._nown] = x.array
+        compat.scatter_forward(self.a)
+        ksp.destroy()
+        M1.destroy()
+        self.timings["assembly"] += time.perf_counter() - t0
+
+    # ==================================================================== modal
+    @property
+    def natural_frequencies(self) -> np.ndarray:
+        """First two natural frequencies (Hz) of the clamped structure linearised at u = 0:
+        K0 x = (2 pi f)^2 M x."""
+        if self._freqs is None:
+            Ke = self.K0.copy()
+            rows = (self._rstart + self._bc_local).astype(PETSc.IntType)
+            Ke.zeroRowsColumns(rows, 1.0)
+            lam = modal.smallest_eigenvalues(Ke, self.M, 2, self.comm, self.eigen_method)
+            Ke.destroy()
+            self._freqs = modal.frequencies_hz(lam)
+        return self._freqs
+
+    # ==================================================================== step parts
+    def begin_step(self, dt: float, t_new: float):
+        """Start the step t -> t_new = t + dt: store (u_n, v_n, a_n), set the predictor
+        U0 = u_n + dt v_n (see dynamics.newmark) and the equation-point coefficients."""
+        c = self._coefficients(dt)
+        self._dt, self._t_new, self._c = dt, t_new, c
+        self.un.x.array[:] = self.u.x.array
+        self.vn.x.array[:] = self.v.x.array
+        self.an.x.array[:] = self.a.x.array
+        un, vn, an = self.un.x.array, self.vn.x.array, self.an.x.array
+        c.u_eq.known(un, vn, an, out=self._ku)
+        c.v_eq.known(un, vn, an, out=self._kv)
+        c.a_eq.known(un, vn, an, out=self._ka)
+        b0, b1 = self.rayleigh
+        np.multiply(self._kv, b0, out=self._kav)
+        self._kav += self._ka
+        self._cav = c.a_eq.cU + b0 * c.v_eq.cU            # coefficient of U in a_eq + b0 v_eq
+        self._cv = c.v_eq.cU
+        self._cm = self._cav                              # of M in K_eff
+        self._ck = b1 * c.v_eq.cU                         # of K0 in K_eff
+        self._cu.value = c.u_eq.cU
+        c.predictor.known(un, vn, an, out=self.u.x.array)
+        self._sync_ueq()
+        w0, w1 = c.load_weights
+        self._f_ext(t_new, out=self._feq)
+        if w0:
+            self._feq *= w1
+            self._feq += w0 * self._f_ext(self.t)
+        self.equation_time = self.t + (dt * self.cfg.wilson_theta if self.cfg.integrator == "wilson" else dt)
+        self._in_step = True
+        self._static_factor = None
+
+    def _sync_ueq(self):
+        if self.ueq is not self.u:
+            np.multiply(self.u.x.array, self._cu.value, out=self.ueq.x.array)
+            self.ueq.x.array[:] += self._ku
+
+    def _assemble_residual(self) -> float:
+        """r = f_eq - f_int(u_eq) - M (a_eq + b0 v_eq) - b1 K0 v_eq, 0 on clamped rows;
+        returns ||f_int|| (for the convergence scale)."""
+        t0 = time.perf_counter()
+        compat.assemble_vector_into(self._f_int, self._f_int_form)
+        fint = self._f_int.array
+        r = self._r.array
+        np.subtract(self._feq, fint, out=r)
+        if self._static_factor is None:
+            U = self.u.x.array[:self._nown]
+            w = self._w.array
+            np.multiply(U, self._cav, out=w)
+            w += self._kav[:self._nown]
+            self.M.mult(self._w, self._tmp)
+            r -= self._tmp.array
+            b1 = self.rayleigh[1]
+            if b1:
+                w = self._w.array
+                np.multiply(U, self._cv, out=w)
+                w += self._kv[:self._nown]
+                self.K0.mult(self._w, self._tmp)
+                r -= b1 * self._tmp.array
+        r[self._bc_local] = 0.0
+        nf = self._norm(fint)
+        self.timings["assembly"] += time.perf_counter() - t0
+        return nf
+
+    def _assemble_tangent(self):
+        """K_eff = cu K_T(u_eq) + cm M + ck K0 with clamped rows/columns identity."""
+        t0 = time.perf_counter()
+        compat.assemble_matrix_into(self.K, self._tangent_form, self.bcs, 1.0)
+        if self._static_factor is None:
+            if self._cm:
+                self.K.axpy(self._cm, self.M, _SAME)
+            if self._ck:
+                self.K.axpy(self._ck, self.K0, _SAME)
+        self._tangent_ueq[:] = self.ueq.x.array[:self._nown]
+        self.timings["assembly"] += time.perf_counter() - t0
+
+    def assemble(self, matrix: bool = True):
+        """(K_eff, r) at the current iterate: K_eff = dR/dU (PETSc Mat, created once and
+        refilled; clamped rows and columns zero with 1 on the diagonal), r = -R(U) (PETSc
+        Vec, 0 on clamped rows).  The caller may add external nodal forces (e.g. contact)
+        to r before solving, see :meth:`add_nodal_forces`; they are forces at
+        ``equation_time``.  ``matrix=False`` refreshes r only (K_eff is left as it was)."""
+        self._assemble_residual()
+        if matrix:
+            self._assemble_tangent()
+            self._factor_dt = None          # the KSP's factor no longer matches K
+        return self.K, self._r
+
+    def add_nodal_forces(self, r: PETSc.Vec, dofs: np.ndarray, values: np.ndarray):
+        """r[dofs] += values for the rows this rank owns (dofs: global indices as in
+        ``surface().dofs``, identical arrays on all ranks); clamped rows stay 0."""
+        dofs = np.asarray(dofs).ravel()
+        values = np.asarray(values, dtype=float).ravel()
+        loc = dofs - self._rstart
+        own = (loc >= 0) & (loc < self._nown)
+        arr = r.array
+        np.add.at(arr, loc[own], values[own])
+        arr[self._bc_local] = 0.0
+
+    def apply_increment(self, dU: PETSc.Vec):
+        """U += dU (owned values; ghosts and u_eq updated)."""
+        self.u.x.array[:self._nown] += dU.array_r
+        compat.scatter_forward(self.u)
+        self._sync_ueq()
+
+    def end_step(self):
+        """v_{n+1}, a_{n+1} from the converged U; time and step counter advance."""
+        c = self._c
+        un, vn, an = self.un.x.array, self.vn.x.array, self.an.x.array
+        U = self.u.x.array
+        c.v_new.known(un, vn, an, out=self.v.x.array)
+        self.v.x.array[:] += c.v_new.cU * U
+        c.a_new.known(un, vn, an, out=self.a.x.array)
+        self.a.x.array[:] += c.a_new.cU * U
+        if self.ueq is not self.u:
+            self.ueq.x.array[:] = U
+        self.t = self._t_new
+        self.steps += 1
+        self._in_step = False
+
+    # ==================================================================== solves
+    def _factorise(self):
+        t0 = time.perf_counter()
+        self.ksp.setOperators(self.K)
+        self.ksp.setUp()
+        self.timings["factorisation"] += time.perf_counter() - t0
+        self.counts["factorisations"] += 1
+
+    def _solve(self):
+        t0 = time.perf_counter()
+        self.ksp.solve(self._r, self._dU)
+        self.timings["solve"] += time.perf_counter() - t0
+        self.counts["solves"] += 1
+
+    def _newton(self, full: bool, label: str):
+        """Newton iterations on the current step's equation.
+
+        Convergence (tol = newton_tol), checked after each solve k >= 1:
+            ||dU_k|| <= tol max(||U_k||, ||U_k - u_n||)        (displacement criterion)
+        or, before a solve, ||r_k|| <= tol max(||r_0||, ||f_eq||) (residual; also ends
+        k = 0 when the predictor already balances, e.g. r_0 = 0 at rest).  The residual
+        test alone is not enough: the internal forces of a bending beam are sums of
+        element forces 1e6-1e8 times larger than the net nodal force, so ||r|| stalls at
+        a round-off floor far above tol ||f||, while dU drops to 1e-16 relative.  With
+        a stale factor (newton="auto") the contraction is kept below refactor_ratio,
+        so the error left after a small dU is at most ~refactor_ratio ||dU||."""
+        cfg = self.cfg
+        res, inc, refac = [], [], 0
+        self._last_increments = inc
+        need = full or self._factor_dt != self._dt
+        un = self.un.x.array[:self._nown] if self._static_factor is None else None
+        tol = cfg.newton_tol
+        for it in range(cfg.newton_max_iter + 1):
+            self._assemble_residual()
+            rn = self._norm(self._r.array)
+            res.append(rn)
+            if not np.isfinite(rn):
+                break
+            if it == 0:
+                scale = max(rn, self._norm(self._feq))
+            if rn <= tol * scale:
+                return it, res, refac
+            if it == cfg.newton_max_iter:
+                break
+            if it > 0 and rn > self.refactor_ratio * res[-2]:
+                need = True
+            if need:
+                self._assemble_tangent()
+                self._factorise()
+                self._factor_dt = self._dt
+                refac += 1
+                need = full
+            self._solve()
+            self.apply_increment(self._dU)
+            U = self.u.x.array[:self._nown]
+            du = self._norm(self._dU.array_r)
+            inc.append(du)
+            uscale = self._norm(U) if un is None else max(self._norm(U), self._norm(U - un))
+            if du <= tol * uscale:
+                return it + 1, res, refac
+        raise NewtonError(f"{label}: Newton did not converge in {cfg.newton_max_iter} iterations "
+                          f"(residuals {', '.join(f'{x:.3e}' for x in res)})", res)
+
+    def step(self, dt: float, t_new: float) -> dict:
+        """One Newmark / Wilson-theta step t -> t_new with Newton (see ``newton``)."""
+        self.begin_step(dt, t_new)
+        it, res, refac = self._newton(self.newton == "full", f"step to t = {t_new:g}")
+        self.end_step()
+        return {"newton_iterations": it, "residuals": res, "increments": self._last_increments,
+                "factorisations": refac}
+
+    def solve_static(self, load_steps: int = 10) -> list[dict]:
+        """Load stepping: the dead loads (gravity and tractions, ramps ignored) scaled by
+        k/load_steps, k = 1..load_steps, each solved by full Newton on K_T (no inertia,
+        no damping) from the previous equilibrium.  Returns per load step
+        {"load_factor", "newton_iterations", "residuals" (||r_k||), "increments" (||dU_k||)}."""
+        out = []
+        self._cu.value = 1.0
+        self._dt = "static"
+        self._factor_dt = None
+        for k in range(1, load_steps + 1):
+            lam = k / load_steps
+            self._static_factor = lam
+            self._f_ext(0.0, out=self._feq, factor=lam)
+            it, res, _ = self._newton(True, f"static load step {k}/{load_steps}")
+            out.append({"load_factor": lam, "newton_iterations": it, "residuals": res,
+                        "increments": self._last_increments})
+        self._static_factor = None
+        self._factor_dt = None
+        self.steps += load_steps
+        return out
+
+    # ==================================================================== probes
+    def contains(self, point) -> bool:
+        """Is the reference point inside the structure (on some rank)?"""
+        return self._locate(point)[0] >= 0
+
+    def _locate(self, point):
+        key = (float(point[0]), float(point[1]))
+        hit = self._probe_cache.get(key)
+        if hit is None:
+            x = np.array([[key[0], key[1], 0.0]])
+            cell = compat.find_cells(self.mesh, x)[0]
+            owner = self.comm.allreduce(self.comm.rank if cell >= 0 else self.comm.size, op=MPI.MIN)
+            hit = (owner if owner < self.comm.size else -1, cell, x)
+            self._probe_cache[key] = hit
+        return hit
+
+    def probe(self, point, quantity: str, component: str) -> float:
+        """Displacement or velocity component ("x"/"y") at a material point given in
+        reference coordinates; evaluated on the lowest rank holding a cell that contains
+        it and broadcast, so every rank returns the same value."""
+        owner, cell, x = self._locate(point)
+        if owner < 0:
+            raise CaseError("probe.point", list(point), "a material point inside the structure "
+                            "(reference coordinates)")
+        f = {"displacement": self.u, "velocity": self.v, "acceleration": self.a}[quantity]
+        k = {"x": 0, "y": 1}[component]
+        val = None
+        if self.comm.rank == owner:
+            val = float(compat.eval_function(f, x, np.array([cell], dtype=np.int32))[0, k])
+        if self.comm.size > 1:
+            val = self.comm.bcast(val, root=owner)
+        return val
+
+    # ==================================================================== surface
+    def surface(self) -> Surface:
+        """Wetted boundary (all exterior edges except clamped ones) with current deformed
+        points and nodal velocities; same arrays on every rank (see boundary.py)."""
+        if self._surface is None:
+            self._surface = build_surface(self.V, self.mesh_data.facet_tags, self.cfg.geometry.clamped)
+            fixed = np.zeros(self.ndofs, dtype=bool)
+            rows = self._rstart + self._bc_local
+            allrows = np.concatenate(self.comm.allgather(rows))
+            fixed[allrows] = True
+            self._surface.fixed = fixed[self._surface.dofs[:, 0]]
+        update_points(self._surface, self.u)
+        return self._surface
+
+    # ==================================================================== frames
+    def write_frame(self, t: float, outdir: str):
+        """Append a frame to ``outdir/structure.pvd`` (VTK time series, one .vtu/.pvtu
+        per frame): the mesh in its deformed configuration with point fields
+        "displacement" and "velocity" (interpolated to the nodes of the mesh geometry;
+        for Q2 the mid-side values are not drawn).  Open structure.pvd in ParaView;
+        the geometry is already deformed (no Warp By Vector needed)."""
+        key = os.path.abspath(outdir)
+        if key not in self._writers:
+            if self.comm.rank == 0:
+                os.makedirs(key, exist_ok=True)
+            self.comm.barrier()
+            self._setup_output()
+            self._writers[key] = compat.open_vtk(self.comm, os.path.join(key, "structure.pvd"))
+        compat.interpolate(self._u_out, self.u)
+        compat.interpolate(self._v_out, self.v)
+        x = self.mesh.geometry.x
+        saved = x.copy()
+        x[:, :2] += self._u_out.x.array.reshape(-1, 2)[self._geom_to_out]
+        try:
+            compat.write_vtk(self._writers[key], [self._u_out, self._v_out], t)
+        finally:
+            x[:] = saved
+
+    def _setup_output(self):
+        if hasattr(self, "_u_out"):
+            return
+        gdeg = compat.coordinate_degree(self.mesh)
+        Vo = compat.vector_space(self.mesh, gdeg)
+        self._u_out, self._v_out = fem.Function(Vo), fem.Function(Vo)
+        self._u_out.name, self._v_out.name = "displacement", "velocity"
+        gdm = compat.geometry_dofmap(self.mesh)
+        m = np.zeros(len(self.mesh.geometry.x), dtype=np.int64)
+        for c in range(gdm.shape[0]):
+            m[gdm[c]] = Vo.dofmap.cell_dofs(c)
+        X = Vo.tabulate_dof_coordinates()
+        if not np.allclose(X[m, :2], self.mesh.geometry.x[:, :2], rtol=0, atol=1e-12):
+            from scipy.spatial import cKDTree
+            m = cKDTree(X[:, :2]).query(self.mesh.geometry.x[:, :2])[1]
+        self._geom_to_out = m
+
+    def close(self):
+        for w in self._writers.values():
+            w.close()
+        self._writers = {}
+
+    # ==================================================================== checkpoint
+    def get_state(self) -> dict:
+        """This rank's owned DOF values of u, v, a, plus time, step count and the point
+        of the current factorisation (for a bitwise-identical continuation of the
+        modified Newton).  Restore with set_state on the same number of ranks."""
+        n = self._nown
+        fdt = self._factor_dt if isinstance(self._factor_dt, float) else 0.0
+        return {"u": self.u.x.array[:n].copy(), "v": self.v.x.array[:n].copy(),
+                "a": self.a.x.array[:n].copy(), "t": np.array([self.t]),
+                "steps": np.array([self.steps], dtype=np.int64),
+                "factor_dt": np.array([fdt]), "factor_ueq": self._tangent_ueq.copy()}
+
+    def set_state(self, state: dict):
+        n = self._nown
+        if len(state["u"]) != n:
+            raise ValueError("structure state from a different partition (same number of ranks needed)")
+        for f, k in ((self.u, "u"), (self.v, "v"), (self.a, "a")):
+            f.x.array[:n] = state[k]
+            compat.scatter_forward(f)
+        self.t = float(state["t"][0])
+        self.steps = int(state["steps"][0])
+        fdt = float(state.get("factor_dt", [0.0])[0])
+        self._factor_dt = None
+        if fdt > 0.0:                     # rebuild the factorisation the run was using
+            c = self._coefficients(fdt)
+            b1 = self.rayleigh[1]
+            self._dt = fdt
+            self._cm = c.a_eq.cU + self.rayleigh[0] * c.v_eq.cU
+            self._ck = b1 * c.v_eq.cU
+            self._cu.value = c.u_eq.cU
+            self._static_factor = None
+            saved = self.ueq.x.array.copy()
+            self.ueq.x.array[:n] = state["factor_ueq"]
+            compat.scatter_forward(self.ueq)
+            self._assemble_tangent()
+            self._factorise()
+            self.ueq.x.array[:] = saved
+            self._factor_dt = fdt
+        self._sync_ueq() if self._in_step else None

@@ -28,6 +28,8 @@ class Surface:
     segments: np.ndarray            # (m, 2) int indices into points, outward normal (dy, -dx)/l
     dofs: np.ndarray                # (n, 2) global PETSc indices of x, y DOFs in K / r
     edges: np.ndarray               # (m,) EDGE_TAGS value of each segment's edge (0: untagged)
+    fixed: np.ndarray = None        # (n,) True where the point's DOFs are clamped (ends of clamped edges)
+    velocities: np.ndarray = None   # (n, 2) nodal velocities (refreshed by update)
     # private gather plan
     _local_nodes: np.ndarray = field(default=None, repr=False)   # local node indices this rank sends
     _slots: list = field(default=None, repr=False)               # per rank: positions in points
@@ -107,19 +109,21 @@ def build_surface(V, facet_tags, clamped: tuple[str, ...]) -> Surface:
         if r == comm.rank:
             send = local_nodes[sel]
     surf = Surface(points_ref.copy(), points_ref.copy(), segments, dofs, edges,
+                   fixed=np.zeros(len(gids), dtype=bool), velocities=np.zeros_like(points_ref),
                    _local_nodes=send, _slots=slots)
     return surf
 
 
-def update_points(surf: Surface, u) -> Surface:
-    """points = points_ref + u at the surface nodes (collective)."""
+def update_points(surf: Surface, u, v=None) -> Surface:
+    """points = points_ref + u, velocities = v at the surface nodes (collective)."""
     bs = 2
     vals = u.x.array.reshape(-1, bs)[surf._local_nodes]
+    if v is not None:
+        vals = np.hstack([vals, v.x.array.reshape(-1, bs)[surf._local_nodes]])
     comm = u.function_space.mesh.comm
-    if comm.size == 1:
-        surf.points[surf._slots[0]] = surf.points_ref[surf._slots[0]] + vals
-        return surf
-    allv = comm.allgather(vals)
-    for slot, v in zip(surf._slots, allv):
-        surf.points[slot] = surf.points_ref[slot] + v
+    allv = [vals] if comm.size == 1 else comm.allgather(vals)
+    for slot, w in zip(surf._slots, allv):
+        surf.points[slot] = surf.points_ref[slot] + w[:, :2]
+        if v is not None:
+            surf.velocities[slot] = w[:, 2:]
     return surf

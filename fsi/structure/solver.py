@@ -451,26 +451,32 @@ class StructureSolver:
         return {"newton_iterations": it, "residuals": res, "increments": self._last_increments,
                 "factorisations": refac}
 
-    def solve_static(self, load_steps: int = 10) -> list[dict]:
+    def solve_static(self, load_steps: int = 10, callback=None) -> dict:
         """Load stepping: the dead loads (gravity and tractions, ramps ignored) scaled by
-        k/load_steps, k = 1..load_steps, each solved by full Newton on K_T (no inertia,
-        no damping) from the previous equilibrium.  Returns per load step
-        {"load_factor", "newton_iterations", "residuals" (||r_k||), "increments" (||dU_k||)}."""
+        lam = k/load_steps, k = 1..load_steps, each solved by full Newton on K_T (no
+        inertia, no damping) from the previous equilibrium; ``callback(lam)`` after each
+        load step (e.g. to write probes).  Returns {"newton_iterations": total,
+        "load_steps": [{"load_factor", "newton_iterations", "residuals" (||r_k||),
+        "increments" (||dU_k||)}, ...]}."""
         out = []
         self._cu.value = 1.0
         self._dt = "static"
         self._factor_dt = None
-        for k in range(1, load_steps + 1):
-            lam = k / load_steps
-            self._static_factor = lam
-            self._f_ext(0.0, out=self._feq, factor=lam)
-            it, res, _ = self._newton(True, f"static load step {k}/{load_steps}")
-            out.append({"load_factor": lam, "newton_iterations": it, "residuals": res,
-                        "increments": self._last_increments})
-        self._static_factor = None
-        self._factor_dt = None
-        self.steps += load_steps
-        return out
+        try:
+            for k in range(1, load_steps + 1):
+                lam = k / load_steps
+                self._static_factor = lam
+                self._f_ext(0.0, out=self._feq, factor=lam)
+                it, res, _ = self._newton(True, f"static load step {k}/{load_steps}")
+                out.append({"load_factor": lam, "newton_iterations": it, "residuals": res,
+                            "increments": self._last_increments})
+                self.steps += 1
+                if callback is not None:
+                    callback(lam)
+        finally:
+            self._static_factor = None
+            self._factor_dt = None
+        return {"newton_iterations": sum(o["newton_iterations"] for o in out), "load_steps": out}
 
     # ==================================================================== probes
     def contains(self, point) -> bool:
@@ -516,7 +522,7 @@ class StructureSolver:
             allrows = np.concatenate(self.comm.allgather(rows))
             fixed[allrows] = True
             self._surface.fixed = fixed[self._surface.dofs[:, 0]]
-        update_points(self._surface, self.u)
+        update_points(self._surface, self.u, self.v)
         return self._surface
 
     # ==================================================================== frames

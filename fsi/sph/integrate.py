@@ -28,17 +28,27 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from fsi.sph.equations import tait_pressure
+from fsi.sph.equations import tait_density, tait_pressure
 
 
-@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
+# The per-particle updates are memory-bound: serial loops beat numba's parallel regions here
+# (measured: the parallel final kick was 6x slower than the serial one at 14 000 particles).
+@njit(fastmath=True, error_model="numpy", cache=True)
+def honour_overwrites(p, p_last, rho, rho_last, rho0, b, gamma):
+    """Where p was overwritten (by the coupling) but rho was not, set rho = Tait^-1(p)."""
+    for i in range(p.shape[0]):
+        if p[i] != p_last[i] and rho[i] == rho_last[i]:
+            rho[i] = tait_density(p[i], rho0, b, gamma)
+
+
+@njit(fastmath=True, error_model="numpy", cache=True)
 def kick_drift(x, v, a, rho, drho, xs, eps, dt, xold, vh, rhoh):
     """First kick and drift: vh = v + dt/2 a, rhoh = rho + dt/2 drho, xold = x,
     x += dt (vh + eps xs) (x modified in place)."""
     hdt = 0.5 * dt
-    for i in prange(x.shape[0]):
+    for i in range(x.shape[0]):
         xold[i, 0] = x[i, 0]; xold[i, 1] = x[i, 1]
         vh[i, 0] = v[i, 0] + hdt * a[i, 0]
         vh[i, 1] = v[i, 1] + hdt * a[i, 1]
@@ -47,22 +57,25 @@ def kick_drift(x, v, a, rho, drho, xs, eps, dt, xold, vh, rhoh):
         x[i, 1] += dt * (vh[i, 1] + eps * xs[i, 1])
 
 
-@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
+@njit(fastmath=True, error_model="numpy", cache=True)
 def predict(vh, rhoh, a, drho, dt, vx, vy, rhos):
     """Predicted v*, rho* at t + dt (for the rate evaluation): vh + dt/2 a, rhoh + dt/2 drho."""
     hdt = 0.5 * dt
-    for i in prange(vh.shape[0]):
+    for i in range(vh.shape[0]):
         vx[i] = vh[i, 0] + hdt * a[i, 0]
         vy[i] = vh[i, 1] + hdt * a[i, 1]
         rhos[i] = rhoh[i] + hdt * drho[i]
 
 
-@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def final_kick(vh, rhoh, ax, ay, drho_new, gx, gy, dt, rho0, b, gamma, v, a, rho, drho, p):
+@njit(fastmath=True, error_model="numpy", cache=True)
+def final_kick(vh, rhoh, ax, ay, drho_new, xsx, xsy, gx, gy, dt, rho0, b, gamma,
+               v, a, rho, drho, p, xs, p_last, rho_last):
     """Second kick with the new rates (ax, ay without gravity): a = (ax + gx, ay + gy),
-    v = vh + dt/2 a, rho = rhoh + dt/2 drho, P = Tait(rho)."""
+    v = vh + dt/2 a, rho = rhoh + dt/2 drho, P = Tait(rho); stores the XSPH sums and copies
+    of p and rho (to detect overwrites before the next step)."""
     hdt = 0.5 * dt
-    for i in prange(vh.shape[0]):
+    for i in range(vh.shape[0]):
+        xs[i, 0] = xsx[i]; xs[i, 1] = xsy[i]
         a[i, 0] = ax[i] + gx
         a[i, 1] = ay[i] + gy
         v[i, 0] = vh[i, 0] + hdt * a[i, 0]
@@ -70,6 +83,8 @@ def final_kick(vh, rhoh, ax, ay, drho_new, gx, gy, dt, rho0, b, gamma, v, a, rho
         drho[i] = drho_new[i]
         rho[i] = rhoh[i] + hdt * drho_new[i]
         p[i] = tait_pressure(rho[i], rho0, b, gamma)
+        p_last[i] = p[i]
+        rho_last[i] = rho[i]
 
 
 def stable_dt_parts(h, c0, alpha, vmax, amax, cfl):

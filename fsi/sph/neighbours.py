@@ -1,12 +1,10 @@
 """Cell-list neighbour search in numba.
 
-The plane is cut into square cells of side ``cs`` >= h (by default cs = h, so a particle's
-neighbours within the support 2h lie in the 5 cell rows around it).  Particles are counting-
-sorted by the row-major cell index c = iy * ncx + ix, so that all particles of one cell row
-segment [ix0, ix1] are *contiguous* in the sorted arrays: the pair loop of
-:mod:`fsi.sph.rates` visits, for each particle, one contiguous index range per cell row,
-clipped to the x-extent of the support disc in that row.  That gives a long, branch-free,
-vectorisable inner loop and memory locality.
+The plane is cut into rectangular cells csx wide and csy high (for the pair loop csx = h,
+csy = 2h: a particle's neighbours within the support 2h lie in the 3 cell rows and 5 cell
+columns around it).  Particles are counting-sorted by the row-major cell index
+c = iy * ncx + ix, so that all particles of one cell row segment [ix0, ix1] are *contiguous*
+in the sorted arrays (memory locality; see :mod:`fsi.sph.rates` for the loop built on it).
 
 Nothing here knows any physics.
 """
@@ -21,25 +19,27 @@ MAX_CELLS = 8_000_000      # beyond this the cells are enlarged (runaway particl
 
 
 class Grid:
-    """A uniform cell grid over a bounding box (padded by one cell)."""
+    """A uniform grid of csx x csy cells over a bounding box (padded by one cell)."""
 
-    def __init__(self, xmin, ymin, xmax, ymax, cs):
-        cs = float(cs)
+    def __init__(self, xmin, ymin, xmax, ymax, csx, csy=None):
+        csx = float(csx)
+        csy = csx if csy is None else float(csy)
         while True:
-            ncx = int(math.floor((xmax - xmin) / cs)) + 3
-            ncy = int(math.floor((ymax - ymin) / cs)) + 3
+            ncx = int(math.floor((xmax - xmin) / csx)) + 3
+            ncy = int(math.floor((ymax - ymin) / csy)) + 3
             if ncx * ncy <= MAX_CELLS:
                 break
-            cs *= 2.0
-        self.cs, self.ncx, self.ncy = cs, ncx, ncy
-        self.x0, self.y0 = xmin - cs, ymin - cs
+            csx *= 2.0
+            csy *= 2.0
+        self.csx, self.csy, self.ncx, self.ncy = csx, csy, ncx, ncy
+        self.x0, self.y0 = xmin - csx, ymin - csy
 
     @property
     def ncells(self):
         return self.ncx * self.ncy
 
     def params(self):
-        return self.x0, self.y0, self.cs, self.ncx, self.ncy
+        return self.x0, self.y0, self.csx, self.csy, self.ncx, self.ncy
 
 
 @njit(error_model="numpy", cache=True)
@@ -55,15 +55,15 @@ def bbox(x, y, n):
 
 
 @njit(inline="always", error_model="numpy", cache=True)
-def cell_of(x, y, x0, y0, cs, ncx, ncy):
+def cell_of(x, y, x0, y0, csx, csy, ncx, ncy):
     """Row-major cell index of a point (clamped into the grid)."""
-    ix = min(max(int((x - x0) / cs), 0), ncx - 1)
-    iy = min(max(int((y - y0) / cs), 0), ncy - 1)
+    ix = min(max(int((x - x0) / csx), 0), ncx - 1)
+    iy = min(max(int((y - y0) / csy), 0), ncy - 1)
     return iy * ncx + ix
 
 
 @njit(error_model="numpy", cache=True)
-def counting_sort(x, y, x0, y0, cs, ncx, ncy):
+def counting_sort(x, y, x0, y0, csx, csy, ncx, ncy):
     """Stable counting sort by cell.  Returns (order, cell_start): sorted position k holds
     particle order[k]; the particles of cell c are at k in [cell_start[c], cell_start[c+1])."""
     n = x.shape[0]
@@ -71,7 +71,7 @@ def counting_sort(x, y, x0, y0, cs, ncx, ncy):
     cell = np.empty(n, np.int64)
     count = np.zeros(ncells + 1, np.int64)
     for i in range(n):
-        c = cell_of(x[i], y[i], x0, y0, cs, ncx, ncy)
+        c = cell_of(x[i], y[i], x0, y0, csx, csy, ncx, ncy)
         cell[i] = c
         count[c + 1] += 1
     for c in range(ncells):
@@ -93,18 +93,19 @@ def gather_rows(dst, src, order):
 
 
 @njit(error_model="numpy", cache=True)
-def query_near(px, py, radius, x, y, x0, y0, cs, ncx, ncy, order, start):
+def query_near(px, py, radius, x, y, x0, y0, csx, csy, ncx, ncy, order, start):
     """Indices (into x, y) of the particles within ``radius`` of any point (px, py), each once,
-    in increasing order, using the cell list (order, start) of x, y built with cell side cs."""
+    in increasing order, using the cell list (order, start) of x, y."""
     n = x.shape[0]
     mark = np.zeros(n, np.bool_)
     r2 = radius * radius
-    reach = int(math.ceil(radius / cs))
+    rx = int(math.ceil(radius / csx))
+    ry = int(math.ceil(radius / csy))
     for a in range(px.shape[0]):
-        ix = int((px[a] - x0) / cs)
-        iy = int((py[a] - y0) / cs)
-        for jy in range(max(iy - reach, 0), min(iy + reach, ncy - 1) + 1):
-            for jx in range(max(ix - reach, 0), min(ix + reach, ncx - 1) + 1):
+        ix = int((px[a] - x0) / csx)
+        iy = int((py[a] - y0) / csy)
+        for jy in range(max(iy - ry, 0), min(iy + ry, ncy - 1) + 1):
+            for jx in range(max(ix - rx, 0), min(ix + rx, ncx - 1) + 1):
                 c = jy * ncx + jx
                 for k in range(start[c], start[c + 1]):
                     i = order[k]

@@ -21,10 +21,12 @@ from fsi.sph.equations import (artificial_viscosity, artificial_viscosity_inv, c
 from fsi.sph.kernel import f_of_q, f_of_q_inv, w_of_q
 from fsi.sph.neighbours import cell_of
 
+PAD = 16         # vector width x unroll of the pair loop (8 doubles x 2 on AVX-512)
 
-@njit(parallel=True, error_model="numpy", cache=True)
+
+@njit(fastmath=True, error_model="numpy", cache=True)
 def build_sources(bx, by, bvx, bvy, brho, nreal, mx, my, mvx, mvy, mrho,
-                  x0, y0, cs, ncx, ncy, rho0, b, c0, gamma):
+                  x0, y0, csx, csy, ncx, ncy, rho0, b, c0, gamma):
     """Counting-sort the base particles (owned first, nreal of them, then halo copies) and the
     mirror particles by cell.  Returns the sorted arrays (x, y, vx, vy, rho, P/rho^2, c, orig)
     and cell_start, and pos (base index -> sorted position); orig[k] is the owned index, -1 for a
@@ -34,11 +36,11 @@ def build_sources(bx, by, bvx, bvy, brho, nreal, mx, my, mvx, mvy, mrho,
     n = nb + nm
     ncells = ncx * ncy
     cell = np.empty(n, np.int64)
-    for i in prange(n):
+    for i in range(n):
         if i < nb:
-            cell[i] = cell_of(bx[i], by[i], x0, y0, cs, ncx, ncy)
+            cell[i] = cell_of(bx[i], by[i], x0, y0, csx, csy, ncx, ncy)
         else:
-            cell[i] = cell_of(mx[i - nb], my[i - nb], x0, y0, cs, ncx, ncy)
+            cell[i] = cell_of(mx[i - nb], my[i - nb], x0, y0, csx, csy, ncx, ncy)
     start = np.zeros(ncells + 1, np.int64)
     for i in range(n):
         start[cell[i] + 1] += 1
@@ -53,7 +55,7 @@ def build_sources(bx, by, bvx, bvy, brho, nreal, mx, my, mvx, mvy, mrho,
     sx = np.empty(n); sy = np.empty(n); svx = np.empty(n); svy = np.empty(n)
     srho = np.empty(n); spr = np.empty(n); sc = np.empty(n)
     sorig = np.empty(n, np.int64)
-    for i in prange(n):
+    for i in range(n):
         k = pos[i]
         if i < nb:
             sx[k] = bx[i]; sy[k] = by[i]; svx[k] = bvx[i]; svy[k] = bvy[i]; r = brho[i]
@@ -109,60 +111,85 @@ def _row_sums(sx, sy, svx, svy, srho, spr, sc, j0, j1, xi, yi, vxi, vyi, rhoi, p
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def compute_rates(sx, sy, svx, svy, srho, spr, sc, sorig, start, x0, y0, cs, ncx, ncy,
+def compute_rates(sx, sy, svx, svy, srho, spr, sc, sorig, start, x0, y0, csx, csy, ncx, ncy,
                   h, m, alpha, beta, ax, ay, drho, xsx, xsy):
     """Rates of the owned particles (sorig >= 0), written at their owned index:
     ax, ay = dv/dt without gravity (Eq. 6-9), drho = drho/dt (Eq. 5), xsx, xsy = the XSPH sum
-    sum_j m_j/rhobar (v_j - v_i) W_ij (Eq. 10, not yet multiplied by eps)."""
-    R = 2.0 * h
-    R2 = R * R
+    sum_j m_j/rhobar (v_j - v_i) W_ij (Eq. 10, not yet multiplied by eps).
+
+    Cells are csx = h wide and csy = 2h high.  For each cell row cy (one thread per row) the
+    sources of rows cy-1..cy+1 are copied once into packed buffers *column by column*, so that
+    the sources of the 5 columns around any cell of the row (all that lie within 2h of it) are
+    one contiguous range.  Every owned particle of the cell sums over that range, extended to
+    a multiple of PAD with the next sources of the buffer (two or more columns away, so beyond
+    the support: exact zeros) or far-away dummies: one long, remainder-free vectorised loop
+    (_row_sums) per particle."""
     invh = 1.0 / h
     ad = 15.0 / (7.0 * math.pi * h * h)
     ad_h2 = ad * invh * invh
     eta2 = 0.001 * h * h
-    nrow = int(math.ceil(R / cs))
-    n = sx.shape[0]
-    for k in prange(n):
-        i = sorig[k]
-        if i < 0:
+    nc = int(math.ceil(2.0 * h / csx - 1e-12))      # columns each side (2 for csx = h)
+    far = 1.0e6 * (1.0 + abs(x0) + abs(y0) + ncx * csx + ncy * csy)
+    for cy in prange(ncy):
+        row0 = cy * ncx
+        nown = 0
+        for k in range(start[row0], start[row0 + ncx]):
+            if sorig[k] >= 0:
+                nown += 1
+        if nown == 0:
             continue
-        xi = sx[k]; yi = sy[k]; vxi = svx[k]; vyi = svy[k]
-        rhoi = srho[k]; pri = spr[k]; ci = sc[k]
-        cy = int((yi - y0) / cs)
-        a_x = 0.0; a_y = 0.0; d_r = 0.0; s_x = 0.0; s_y = 0.0
-        for row in range(max(cy - nrow, 0), min(cy + nrow, ncy - 1) + 1):
-            ylo = y0 + row * cs
-            gap = max(max(ylo - yi, yi - ylo - cs), 0.0)
-            if gap >= R:
-                continue
-            reach = math.sqrt(R2 - gap * gap)
-            c0 = max(int((xi - reach - x0) / cs), 0)
-            c1 = min(int((xi + reach - x0) / cs), ncx - 1)
-            j0 = start[row * ncx + c0]
-            j1 = start[row * ncx + c1 + 1]
-            b_x, b_y, b_r, t_x, t_y = _row_sums(sx, sy, svx, svy, srho, spr, sc, j0, j1, xi, yi,
-                                                vxi, vyi, rhoi, pri, ci, invh, ad, ad_h2, h,
-                                                eta2, alpha, beta, m)
-            a_x += b_x; a_y += b_y; d_r += b_r; s_x += t_x; s_y += t_y
-        ax[i] = a_x; ay[i] = a_y; drho[i] = d_r; xsx[i] = s_x; xsy[i] = s_y
+        r0 = max(cy - 1, 0)
+        r1 = min(cy + 1, ncy - 1)
+        nb = start[(r1 + 1) * ncx] - start[r0 * ncx]
+        cap = nb + PAD
+        bx = np.empty(cap); by = np.empty(cap); bvx = np.empty(cap); bvy = np.empty(cap)
+        brho = np.empty(cap); bpr = np.empty(cap); bc = np.empty(cap)
+        col = np.empty(ncx + 1, np.int64)
+        L = 0
+        for ix in range(ncx):
+            col[ix] = L
+            for r in range(r0, r1 + 1):
+                c = r * ncx + ix
+                for j in range(start[c], start[c + 1]):
+                    bx[L] = sx[j]; by[L] = sy[j]; bvx[L] = svx[j]; bvy[L] = svy[j]
+                    brho[L] = srho[j]; bpr[L] = spr[j]; bc[L] = sc[j]
+                    L += 1
+        col[ncx] = L
+        for j in range(L, cap):
+            bx[j] = far; by[j] = far; bvx[j] = 0.0; bvy[j] = 0.0
+            brho[j] = 1.0; bpr[j] = 0.0; bc[j] = 0.0
+        for ix in range(ncx):
+            c = row0 + ix
+            lo = col[max(ix - nc, 0)]
+            hi = col[min(ix + nc, ncx - 1) + 1]
+            hi = lo + ((hi - lo + PAD - 1) // PAD) * PAD
+            for k in range(start[c], start[c + 1]):
+                i = sorig[k]
+                if i < 0:
+                    continue
+                a_x, a_y, d_r, s_x, s_y = _row_sums(bx, by, bvx, bvy, brho, bpr, bc, lo, hi,
+                                                    sx[k], sy[k], svx[k], svy[k], srho[k],
+                                                    spr[k], sc[k], invh, ad, ad_h2, h, eta2,
+                                                    alpha, beta, m)
+                ax[i] = a_x; ay[i] = a_y; drho[i] = d_r; xsx[i] = s_x; xsy[i] = s_y
 
 
 @njit(parallel=True, error_model="numpy", cache=True)
-def count_neighbours(sx, sy, sorig, start, x0, y0, cs, ncx, ncy, h):
+def count_neighbours(sx, sy, sorig, start, x0, y0, csx, csy, ncx, ncy, h):
     """Number of sources within 2h of each owned particle, self included (diagnostics)."""
     R2 = 4.0 * h * h
-    nrow = int(math.ceil(2.0 * h / cs))
+    ny_ = int(math.ceil(2.0 * h / csy)); nx_ = int(math.ceil(2.0 * h / csx))
     n = sx.shape[0]
     out = np.zeros(n, np.int64)
     for k in prange(n):
         if sorig[k] < 0:
             continue
         xi = sx[k]; yi = sy[k]
-        cx = int((xi - x0) / cs); cy = int((yi - y0) / cs)
+        cx = int((xi - x0) / csx); cy = int((yi - y0) / csy)
         cnt = 0
-        for row in range(max(cy - nrow, 0), min(cy + nrow, ncy - 1) + 1):
-            j0 = start[row * ncx + max(cx - nrow, 0)]
-            j1 = start[row * ncx + min(cx + nrow, ncx - 1) + 1]
+        for row in range(max(cy - ny_, 0), min(cy + ny_, ncy - 1) + 1):
+            j0 = start[row * ncx + max(cx - nx_, 0)]
+            j1 = start[row * ncx + min(cx + nx_, ncx - 1) + 1]
             for j in range(j0, j1):
                 if (xi - sx[j]) ** 2 + (yi - sy[j]) ** 2 < R2:
                     cnt += 1
@@ -171,26 +198,25 @@ def count_neighbours(sx, sy, sorig, start, x0, y0, cs, ncx, ncy, h):
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def sph_gradient(ks, field, sx, sy, srho, sorig, start, x0, y0, cs, ncx, ncy, h, m):
+def sph_gradient(ks, field, sx, sy, srho, sorig, start, x0, y0, csx, csy, ncx, ncy, h, m):
     """Renormalised SPH gradient at sorted positions ks (Eq. 22), over fluid sources only
     (sorig >= -1):  grad f_i = L_i sum_j V_j (f_j - f_i) grad_i W_ij,
     L_i = [sum_j V_j (x_j - x_i) (x) grad_i W_ij]^-1 (falls back to the plain sum when the
     matrix is singular, e.g. a particle with fewer than two neighbours)."""
-    R = 2.0 * h
     invh = 1.0 / h
     ad = 15.0 / (7.0 * math.pi * h * h)
     ad_h2 = ad * invh * invh
-    nrow = int(math.ceil(R / cs))
+    ny_ = int(math.ceil(2.0 * h / csy)); nx_ = int(math.ceil(2.0 * h / csx))
     out = np.zeros((ks.shape[0], 2))
     for a in prange(ks.shape[0]):
         k = ks[a]
         xi = sx[k]; yi = sy[k]; fi = field[k]
-        cx = int((xi - x0) / cs); cy = int((yi - y0) / cs)
+        cx = int((xi - x0) / csx); cy = int((yi - y0) / csy)
         gx = 0.0; gy = 0.0
         l00 = 0.0; l01 = 0.0; l10 = 0.0; l11 = 0.0
-        for row in range(max(cy - nrow, 0), min(cy + nrow, ncy - 1) + 1):
-            j0 = start[row * ncx + max(cx - nrow, 0)]
-            j1 = start[row * ncx + min(cx + nrow, ncx - 1) + 1]
+        for row in range(max(cy - ny_, 0), min(cy + ny_, ncy - 1) + 1):
+            j0 = start[row * ncx + max(cx - nx_, 0)]
+            j1 = start[row * ncx + min(cx + nx_, ncx - 1) + 1]
             for j in range(j0, j1):
                 if sorig[j] < -1:
                     continue
@@ -204,36 +230,9 @@ def sph_gradient(ks, field, sx, sy, srho, sorig, start, x0, y0, cs, ncx, ncy, h,
                 l10 -= vol * dy * f * dx; l11 -= vol * dy * f * dy
         det = l00 * l11 - l01 * l10
         if abs(det) > 1e-6 * (l00 * l00 + l11 * l11 + 1e-300):
-            # solve (L^-1)^T g = raw:  grad f_k = sum_l B_lk^-1 raw_l  with B_lk = l_lk
+            # raw = B^T g with B_kl = l_kl, so g = B^-T raw
             out[a, 0] = (l11 * gx - l10 * gy) / det
             out[a, 1] = (-l01 * gx + l00 * gy) / det
         else:
             out[a, 0] = gx; out[a, 1] = gy
     return out
-
-
-@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def shepard(px, py, sx, sy, srho, sval, sorig, start, x0, y0, cs, ncx, ncy, h, m):
-    """Shepard sums at points over the *owned* sources: returns (sum V_j f_j W, sum V_j W),
-    V_j = m/rho_j, so the interpolant is their ratio (summed over ranks first)."""
-    R = 2.0 * h
-    invh = 1.0 / h
-    ad = 15.0 / (7.0 * math.pi * h * h)
-    nrow = int(math.ceil(R / cs))
-    num = np.zeros(px.shape[0]); den = np.zeros(px.shape[0])
-    for a in prange(px.shape[0]):
-        cx = int((px[a] - x0) / cs); cy = int((py[a] - y0) / cs)
-        if cx < -nrow or cy < -nrow or cx > ncx + nrow or cy > ncy + nrow:
-            continue
-        s1 = 0.0; s0 = 0.0
-        for row in range(max(cy - nrow, 0), min(cy + nrow, ncy - 1) + 1):
-            j0 = start[row * ncx + min(max(cx - nrow, 0), ncx - 1)]
-            j1 = start[row * ncx + max(min(cx + nrow, ncx - 1), 0) + 1]
-            for j in range(j0, j1):
-                if sorig[j] < 0:
-                    continue
-                dx = px[a] - sx[j]; dy = py[a] - sy[j]
-                wv = w_of_q(math.sqrt(dx * dx + dy * dy) * invh, ad) * m / srho[j]
-                s1 += wv * sval[j]; s0 += wv
-        num[a] = s1; den[a] = s0
-    return num, den

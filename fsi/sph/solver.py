@@ -67,15 +67,15 @@ class FluidSolver:
 
     Parameters: fluid (FluidConfig), walls (list of Wall polylines), gravity (gx, gy), comm
     (an mpi4py communicator or None), threads (numba threads per rank; 0: the cores of the node
-    shared among its ranks).  ``cell_factor`` sets the cell side in units of h (2: cells of the
-    support radius, 3 rows of candidates per particle; the measured optimum).
+    shared among its ranks).  The pair-loop cells are h wide and 2h high (see
+    :func:`fsi.sph.rates.compute_rates`; the measured optimum).
     """
 
     resort_every = 10          # steps between re-sorts of the owned arrays in cell order
     warn_cfl = 0.5             # in-run check: warn when dt exceeds stable_dt(warn_cfl)
     check_every = 20           # steps between in-run time-step checks
 
-    def __init__(self, fluid, walls, gravity, comm=None, threads=0, cell_factor=2.0):
+    def __init__(self, fluid, walls, gravity, comm=None, threads=0):
         self.cfg = fluid
         self.comm = comm if (comm is not None and comm.Get_size() > 1) else None
         self.rank = 0 if self.comm is None else self.comm.Get_rank()
@@ -91,7 +91,7 @@ class FluidSolver:
         self.alpha, self.beta, self.eps = float(fluid.alpha), float(fluid.beta), float(fluid.xsph)
         self.g = np.array([float(gravity[0]), float(gravity[1])])
         self.seg, self.adj = wallmod.segments(walls)
-        self.cs = float(cell_factor) * self.h
+        self.csx, self.csy = self.h, 2.0 * self.h      # pair-loop cells (rates.compute_rates)
         self.dmin = 1e-3 * self.dx
         self.decomp = decomposition.Slabs(self.comm, halo_width=2.0 * self.h * 1.0001)
         self.steps = 0
@@ -140,15 +140,14 @@ class FluidSolver:
     def _honour_overwrites(self):
         if self._p_last.shape != self.p.shape:
             return
-        chg = (self.p != self._p_last) & (self.rho == self._rho_last)
-        if chg.any():
-            self.rho[chg] = tait_density_np(self.p[chg], self.rho0, self.c0, self.gamma)
+        integrate.honour_overwrites(self.p, self._p_last, self.rho, self._rho_last, self.rho0, self.B,
+                                    self.gamma)
 
     def _perm_cell_order(self, x):
         if x.shape[0] == 0:
             return np.arange(0)
         xs = np.ascontiguousarray(x[:, 0]); ys = np.ascontiguousarray(x[:, 1])
-        g = neighbours.Grid(xs.min(), ys.min(), xs.max(), ys.max(), self.cs)
+        g = neighbours.Grid(xs.min(), ys.min(), xs.max(), ys.max(), self.csx, self.csy)
         order, _ = neighbours.counting_sort(xs, ys, *g.params())
         return order
 
@@ -182,7 +181,7 @@ class FluidSolver:
                 xmin, ymin, xmax, ymax = min(xmin, a0), min(ymin, b0), max(xmax, a1), max(ymax, b1)
         else:
             xmin = ymin = 0.0; xmax = ymax = 1.0
-        grid = neighbours.Grid(xmin, ymin, xmax, ymax, self.cs)
+        grid = neighbours.Grid(xmin, ymin, xmax, ymax, self.csx, self.csy)
         S = rates.build_sources(bx, by, bvx, bvy, brho, n, mx, my, mvx, mvy, mrho, *grid.params(),
                                 self.rho0, self.B, self.c0, self.gamma)
         t3 = time.perf_counter()
@@ -256,12 +255,12 @@ class FluidSolver:
         t3 = time.perf_counter()
         if self.v.shape[0] != n:
             self.v = np.empty((n, 2)); self.rho = np.empty(n); self.p = np.empty(n)
+            self._p_last = np.empty(n); self._rho_last = np.empty(n)
         self.x = x
-        self.a = np.empty((n, 2)); self.drho = np.empty(n)
-        integrate.final_kick(vh, rhoh, ax, ay, drn, self.g[0], self.g[1], dt, self.rho0, self.B,
-                             self.gamma, self.v, self.a, self.rho, self.drho, self.p)
-        self.xs = np.column_stack([xsx, xsy])
-        self._mark()
+        self.a = np.empty((n, 2)); self.drho = np.empty(n); self.xs = np.empty((n, 2))
+        integrate.final_kick(vh, rhoh, ax, ay, drn, xsx, xsy, self.g[0], self.g[1], dt, self.rho0,
+                             self.B, self.gamma, self.v, self.a, self.rho, self.drho, self.p, self.xs,
+                             self._p_last, self._rho_last)
         self.steps += 1
         t4 = time.perf_counter()
         td["integrate"] += t4 - t3
@@ -271,7 +270,7 @@ class FluidSolver:
     def neighbours_near(self, points, radius) -> np.ndarray:
         """Local (owned) particle indices within ``radius`` of any of ``points`` (k, 2), sorted,
         each once (cell list built on the current positions; local, no communication)."""
-        return neighbours.near(points, float(radius), self.x, self.cs)
+        return neighbours.near(points, float(radius), self.x, 2.0 * self.h)
 
     def gradient(self, idx, field: str) -> np.ndarray:
         """SPH gradient (k, 2) of ``field`` ("p" or "rho") at owned particles ``idx`` (Eq. 22),

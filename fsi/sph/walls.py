@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 MAX_HITS = 8        # mirror segments per particle considered (corners need 2)
 
@@ -79,43 +79,57 @@ def _hits(x, y, seg, R, out):
     return k
 
 
-@njit(parallel=True, error_model="numpy", cache=True)
+@njit(fastmath=True, error_model="numpy", cache=True)
+def _near_any(bx, by, seg, R):
+    """Indices of the particles within R of the line of some segment and with their foot on
+    it (a vectorisable pass over the particles, one segment at a time)."""
+    n = bx.shape[0]
+    near = np.zeros(n, np.bool_)
+    for s in range(seg.shape[0]):
+        ax = seg[s, 0]; ay = seg[s, 1]; tx = seg[s, 4]; ty = seg[s, 5]
+        nx = seg[s, 6]; ny = seg[s, 7]; L = seg[s, 8]
+        for i in range(n):
+            rx = bx[i] - ax; ry = by[i] - ay
+            d = rx * nx + ry * ny
+            t = rx * tx + ry * ty
+            near[i] = near[i] | ((abs(d) < R) & (t >= 0.0) & (t <= L))
+    return np.nonzero(near)[0]
+
+
+@njit(error_model="numpy", cache=True)
 def mirror_particles(bx, by, bvx, bvy, brho, seg, adj, R):
     """Mirror particles of the base particles (owned and halo) for the wall segments ``seg``:
     single images across every segment within R (= 2h), double images at corners.  Returns
     (x, y, vx, vy, rho) of the mirrors."""
-    n = bx.shape[0]
     if seg.shape[0] == 0:
         e = np.empty(0)
         return e, e.copy(), e.copy(), e.copy(), e.copy()
-    cnt = np.zeros(n + 1, np.int64)
+    idx = _near_any(bx, by, seg, R)
+    n = idx.shape[0]
     nhit = np.zeros(n, np.int64)
     hits = np.empty((n, MAX_HITS), np.int64)
-    for i in prange(n):
-        k = _hits(bx[i], by[i], seg, R, hits[i])
-        nhit[i] = k
-        c = k
-        for a in range(k):
-            for b in range(a + 1, k):
-                if adj[hits[i, a], hits[i, b]]:
-                    c += 1
-        cnt[i + 1] = c
-    for i in range(n):
-        cnt[i + 1] += cnt[i]
-    m = cnt[n]
+    m = 0
+    for a in range(n):
+        i = idx[a]
+        k = _hits(bx[i], by[i], seg, R, hits[a])
+        nhit[a] = k
+        m += k
+        for p in range(k):
+            for q in range(p + 1, k):
+                if adj[hits[a, p], hits[a, q]]:
+                    m += 1
     mx = np.empty(m); my = np.empty(m); mvx = np.empty(m); mvy = np.empty(m); mrho = np.empty(m)
-    for i in prange(n):
-        k = nhit[i]
-        if k == 0:
-            continue
-        o = cnt[i]
-        for a in range(k):
-            x1, y1, u1, w1 = _reflect(bx[i], by[i], bvx[i], bvy[i], seg, hits[i, a])
+    o = 0
+    for a in range(n):
+        i = idx[a]
+        k = nhit[a]
+        for p in range(k):
+            x1, y1, u1, w1 = _reflect(bx[i], by[i], bvx[i], bvy[i], seg, hits[a, p])
             mx[o] = x1; my[o] = y1; mvx[o] = u1; mvy[o] = w1; mrho[o] = brho[i]
             o += 1
-            for b in range(a + 1, k):
-                if adj[hits[i, a], hits[i, b]]:
-                    x2, y2, u2, w2 = _reflect(x1, y1, u1, w1, seg, hits[i, b])
+            for q in range(p + 1, k):
+                if adj[hits[a, p], hits[a, q]]:
+                    x2, y2, u2, w2 = _reflect(x1, y1, u1, w1, seg, hits[a, q])
                     mx[o] = x2; my[o] = y2; mvx[o] = u2; mvy[o] = w2; mrho[o] = brho[i]
                     o += 1
     return mx, my, mvx, mvy, mrho
@@ -143,26 +157,41 @@ def _first_crossing(x0, y0, x1, y1, seg):
     return best, lam_best
 
 
-@njit(parallel=True, error_model="numpy", cache=True)
+@njit(fastmath=True, error_model="numpy", cache=True)
+def _maybe_crossing(xold, x, seg):
+    """Particles whose drift changes side (or lands on) the line of some segment: a
+    vectorisable pre-pass; the exact test runs on these only."""
+    n = x.shape[0]
+    flag = np.zeros(n, np.bool_)
+    for s in range(seg.shape[0]):
+        ax = seg[s, 0]; ay = seg[s, 1]; nx = seg[s, 6]; ny = seg[s, 7]
+        for i in range(n):
+            d0 = nx * (xold[i, 0] - ax) + ny * (xold[i, 1] - ay)
+            d1 = nx * (x[i, 0] - ax) + ny * (x[i, 1] - ay)
+            flag[i] = flag[i] | (d0 * d1 <= 0.0)
+    return np.nonzero(flag)[0]
+
+
+@njit(error_model="numpy", cache=True)
 def safeguard(xold, x, v, seg, dmin):
     """Reflect every particle whose drift xold[i] -> x[i] crosses a wall segment (see the
     module docstring); x and v (n, 2) are modified in place.  Returns the number of particles
     reflected."""
-    n = x.shape[0]
-    flag = np.zeros(n, np.int64)
     if seg.shape[0] == 0:
         return 0
-    for i in prange(n):
+    nref = 0
+    for i in _maybe_crossing(xold, x, seg):
         px = xold[i, 0]; py = xold[i, 1]
         qx = x[i, 0]; qy = x[i, 1]
         vx = v[i, 0]; vy = v[i, 1]
         ok = False
+        hit = False
         for it in range(4):
             s, lam = _first_crossing(px, py, qx, qy, seg)
             if s < 0:
                 ok = True
                 break
-            flag[i] = 1
+            hit = True
             ax = seg[s, 0]; ay = seg[s, 1]; nx = seg[s, 6]; ny = seg[s, 7]
             d0 = nx * (px - ax) + ny * (py - ay)
             side = 1.0 if d0 > 0.0 else -1.0
@@ -187,6 +216,8 @@ def safeguard(xold, x, v, seg, dmin):
                 nx = seg[s, 6]; ny = seg[s, 7]
                 vn = vx * nx + vy * ny
                 vx -= vn * nx; vy -= vn * ny
+        if hit:
+            nref += 1
         x[i, 0] = qx; x[i, 1] = qy
         v[i, 0] = vx; v[i, 1] = vy
-    return flag.sum()
+    return nref

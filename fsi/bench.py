@@ -1,0 +1,144 @@
+"""Benchmarks.  ``python -m fsi.bench sph``: the SPH fluid alone.
+
+The 0.1 x 0.14 m water column of the Antoci case (c0 = 30 m/s, h = 1.3 dx) collapsing in a
+0.5 m tank, at 1 mm (14 000 particles) and 0.5 mm (56 000).  After a warm-up (compilation
+and the first steps), blocks of a fixed number of steps are timed, alternating 1 and 2 numba
+threads in one process (the machine is shared, so both see the same background load), and then
+on 2 MPI ranks of one thread each (mpirun, spawned here).  Printed: particle-steps per second
+(median over the repeats, with the range), the speed-up of 2 threads / 2 ranks over 1 thread,
+and the mean number of neighbours per particle (sources within 2h, self and mirrors included).
+
+    python -m fsi.bench sph [--spacings 0.001 0.0005] [--steps 100] [--repeats 5] [--no-mpi]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def _column(spacing, comm=None, threads=1):
+    from fsi.case import Block, FluidConfig, Wall
+    from fsi.sph.solver import FluidSolver
+    f = FluidConfig(density=1000.0, sound_speed=30.0, spacing=spacing, smoothing_ratio=1.3, gamma=7.0,
+                    alpha=1.0, beta=0.2, xsph=0.05, blocks=[Block((0.0, 0.0), (0.1, 0.14))])
+    walls = [Wall([(0.0, 0.3), (0.0, 0.0), (0.5, 0.0), (0.5, 0.3)])]
+    return FluidSolver(f, walls, (0.0, -9.81), comm, threads=threads)
+
+
+def _steps_for(spacing, steps):
+    """Steps per timed block: ``steps`` at 1 mm, scaled by (spacing / 1 mm)^2 so that every
+    block is about the same work (steps x 14 000 particle-steps)."""
+    return max(10, int(round(steps * (spacing / 0.001) ** 2)))
+
+
+def _time_block(F, nsteps, dt, comm=None):
+    if comm is not None:
+        comm.Barrier()
+    t = time.perf_counter()
+    for _ in range(nsteps):
+        F.step(dt)
+    if comm is not None:
+        comm.Barrier()
+    return time.perf_counter() - t
+
+
+def bench_threads(spacing, steps, repeats, warm=20):
+    import numba
+    F1 = _column(spacing, threads=1)
+    F2 = _column(spacing, threads=2)
+    dt = F1.stable_dt(0.2)
+    nsteps = _steps_for(spacing, steps)
+    for F, k in ((F1, 1), (F2, 2)):
+        numba.set_num_threads(k)
+        _time_block(F, warm, dt)
+    r1, r2 = [], []
+    for _ in range(repeats):
+        numba.set_num_threads(1)
+        r1.append(F1.n_global * nsteps / _time_block(F1, nsteps, dt))
+        numba.set_num_threads(2)
+        r2.append(F2.n_global * nsteps / _time_block(F2, nsteps, dt))
+    phases = {k: v / (F1.steps) * 1e3 for k, v in F1.timings_detail.items()}
+    return dict(n=F1.n_global, neighbours=F1.mean_neighbours(), steps=nsteps, one=r1, two=r2,
+                phases_ms=phases)
+
+
+def worker(spacing, steps, repeats, warm=20):
+    """Run under mpirun: each rank one thread; rank 0 prints the rates as JSON."""
+    from mpi4py import MPI
+    comm = MPI.COMM_WORLD
+    F = _column(spacing, comm=comm, threads=1)
+    dt = F.stable_dt(0.2)
+    nsteps = _steps_for(spacing, steps)
+    _time_block(F, warm, dt, comm)
+    rates = [F.n_global * nsteps / _time_block(F, nsteps, dt, comm) for _ in range(repeats)]
+    nlocal = comm.gather(int(F.x.shape[0]), root=0)
+    if comm.Get_rank() == 0:
+        print("RESULT " + json.dumps(dict(rates=rates, nlocal=nlocal)))
+
+
+def bench_mpi(spacing, steps, repeats):
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = repo + os.pathsep + env.get("PYTHONPATH", "")
+    cmd = ["mpirun", "-n", "2", "--oversubscribe", sys.executable, "-m", "fsi.bench", "sph-worker",
+           "--spacing", repr(spacing), "--steps", str(steps), "--repeats", str(repeats)]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
+    if r.returncode != 0 or not lines:
+        print(r.stderr[-2000:], file=sys.stderr)
+        return None
+    return json.loads(lines[-1][7:])["rates"]
+
+
+def _fmt(r):
+    r = np.asarray(r) / 1e6
+    return f"{np.median(r):6.2f} ({r.min():.2f}-{r.max():.2f})"
+
+
+def main_sph(args):
+    print("SPH benchmark: 0.1 x 0.14 m water column, c0 = 30 m/s, h = 1.3 dx, CFL 0.2; "
+          f"median (min-max) of {args.repeats} blocks, million particle-steps per second")
+    print(f"{'spacing':>8} {'particles':>9} {'nbrs':>5} {'steps':>5}  {'1 thread':>20}  "
+          f"{'2 threads':>20} {'x':>5}  {'2 ranks':>20} {'x':>5}")
+    for dx in args.spacings:
+        res = bench_threads(dx, args.steps, args.repeats)
+        mpi = None if args.no_mpi else bench_mpi(dx, args.steps, args.repeats)
+        m1, m2 = np.median(res["one"]), np.median(res["two"])
+        line = (f"{dx:8.4f} {res['n']:9d} {res['neighbours']:5.1f} {res['steps']:5d}  {_fmt(res['one']):>20}  "
+                f"{_fmt(res['two']):>20} {m2 / m1:5.2f}")
+        if mpi:
+            line += f"  {_fmt(mpi):>20} {np.median(mpi) / m1:5.2f}"
+        print(line, flush=True)
+        print("          1-thread phases (ms/step): " +
+              ", ".join(f"{k} {v:.3f}" for k, v in res["phases_ms"].items()), flush=True)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m fsi.bench")
+    sub = p.add_subparsers(dest="what", required=True)
+    s = sub.add_parser("sph", help="the SPH fluid: 1 thread, 2 threads, 2 MPI ranks")
+    s.add_argument("--spacings", type=float, nargs="+", default=[0.001, 0.0005])
+    s.add_argument("--steps", type=int, default=100,
+                   help="steps per timed block at 1 mm (scaled by spacing^2 at other spacings)")
+    s.add_argument("--repeats", type=int, default=5)
+    s.add_argument("--no-mpi", action="store_true")
+    w = sub.add_parser("sph-worker", help=argparse.SUPPRESS)
+    w.add_argument("--spacing", type=float, required=True)
+    w.add_argument("--steps", type=int, required=True)
+    w.add_argument("--repeats", type=int, required=True)
+    a = p.parse_args(argv)
+    if a.what == "sph":
+        main_sph(a)
+    else:
+        worker(a.spacing, a.steps, a.repeats)
+
+
+if __name__ == "__main__":
+    main()

@@ -190,6 +190,20 @@ def test_particle_into_corner_turned_back():
     assert F.v[0, 0] > 0.0 and F.v[0, 1] > 0.0, F.v
 
 
+def test_time_step_limits_and_warning():
+    """stable_dt is the smallest of the acoustic (cfl h / (c0 + |v|max)), viscous (h / (alpha c0))
+    and body-force (0.25 sqrt(h / |a|max)) limits; a step above stable_dt(0.5) is warned about
+    with both values in the message."""
+    dx = 0.01
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.1, 0.1))], c0=20.0), tank(0.1, 0.2), (0.0, -G), None,
+                    threads=1)
+    h = 1.3 * dx
+    assert math.isclose(F.stable_dt(0.2), min(0.2 * h / 20.0, h / 20.0, 0.25 * math.sqrt(h / G)), rel_tol=1e-3)
+    big = 2.0 * F.stable_dt(0.5)
+    with pytest.warns(RuntimeWarning, match=r"dt = .* exceeds the stable step"):
+        F.step(big)
+
+
 def test_safeguard_reflects_crossings():
     """walls.safeguard on paths that cross an inclined wall, hit a corner exactly, or jump
     through two walls at once: every end point is on the fluid side, at least dmin from the

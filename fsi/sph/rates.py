@@ -129,6 +129,7 @@ def compute_rates(sx, sy, svx, svy, srho, spr, sc, sorig, start, x0, y0, csx, cs
     ad_h2 = ad * invh * invh
     eta2 = 0.001 * h * h
     nc = int(math.ceil(2.0 * h / csx - 1e-12))      # columns each side (2 for csx = h)
+    nr = int(math.ceil(2.0 * h / csy - 1e-12))      # rows each side (1 for csy = 2h)
     far = 1.0e6 * (1.0 + abs(x0) + abs(y0) + ncx * csx + ncy * csy)
     for cy in prange(ncy):
         row0 = cy * ncx
@@ -138,8 +139,8 @@ def compute_rates(sx, sy, svx, svy, srho, spr, sc, sorig, start, x0, y0, csx, cs
                 nown += 1
         if nown == 0:
             continue
-        r0 = max(cy - 1, 0)
-        r1 = min(cy + 1, ncy - 1)
+        r0 = max(cy - nr, 0)
+        r1 = min(cy + nr, ncy - 1)
         nb = start[(r1 + 1) * ncx] - start[r0 * ncx]
         cap = nb + PAD
         bx = np.empty(cap); by = np.empty(cap); bvx = np.empty(cap); bvy = np.empty(cap)

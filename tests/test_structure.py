@@ -302,11 +302,12 @@ def test_surface():
 
 
 # ----------------------------------------------------------------------------- state, frames
-def test_checkpoint_bitwise():
+@pytest.mark.parametrize("integrator", ["newmark", "wilson"])
+def test_checkpoint_bitwise(integrator):
     """get_state after 6 steps, set_state into a fresh solver, 6 more steps: bitwise the
     same probes as the uninterrupted run (modified Newton included)."""
     load = [Load("bottom", (20.0, 0.0), 0.0)]
-    cfg = gate(loads=load, zeta=0.02)
+    cfg = gate(loads=load, zeta=0.02, integrator=integrator)
     A = StructureSolver(cfg, (0.0, -9.81), MPI.COMM_WORLD)
     dt = 1e-3
     for n in range(6):
@@ -378,6 +379,19 @@ def test_mesh_file_named_groups_and_bounding_box(tmp_path):
         S = StructureSolver(gate(mesh=path), (0, 0), MPI.COMM_WORLD)
         assert np.allclose(S.natural_frequencies, f_rect, rtol=1e-9, atol=0), path
         assert S.surface().points.shape == (129, 2)
+
+
+def test_eigen_backends_and_free_body():
+    """SLEPc and scipy give the same frequencies (1e-9); without clamps the three rigid-body
+    modes are skipped: the first elastic frequency of the free-free gate is within 3 % of
+    Euler-Bernoulli's 4.7300^2/(2 pi) sqrt(E'I/(rho A L^4)) (measured -1.5 %: shear)."""
+    fs = {m: StructureSolver(gate(), (0, 0), MPI.COMM_WORLD, eigen_method=m).natural_frequencies
+          for m in ("slepc", "scipy")}
+    assert np.allclose(fs["slepc"], fs["scipy"], rtol=1e-9, atol=0)
+    f_free = StructureSolver(gate(clamped=()), (0, 0), MPI.COMM_WORLD).natural_frequencies
+    f_eb = 4.7300 ** 2 / (2 * np.pi) * np.sqrt(EI / (RHO * H * L ** 4))
+    print("free-free", f_free, "Euler-Bernoulli", f_eb)
+    assert abs(f_free[0] / f_eb - 1) < 0.03
 
 
 def test_mesh_file_without_quads_is_rejected(tmp_path):

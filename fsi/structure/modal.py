@@ -13,26 +13,41 @@ from petsc4py import PETSc
 
 
 def smallest_eigenvalues(K, M, n: int, comm, method: str = "auto") -> np.ndarray:
-    """The n smallest eigenvalues lambda = omega^2 (same on all ranks)."""
+    """The n smallest eigenvalues lambda = omega^2 (same on all ranks).
+
+    The shift is 0; if that fails (K0 singular: a structure with rigid-body modes, no
+    clamp), it is retried once at sigma = -1e-6 max(diag K)/max(diag M), below the rigid
+    modes' lambda = 0, which are then returned as 0 (clipped) frequencies."""
+    use_slepc = False
     if method in ("auto", "slepc"):
         try:
             from slepc4py import SLEPc                   # noqa: F401
+            use_slepc = True
         except ImportError:
             if method == "slepc":
                 raise
-        else:
-            return _slepc(K, M, n, comm)
-    return _scipy(K, M, n, comm)
+    solver = _slepc if use_slepc else _scipy
+    try:
+        return solver(K, M, n, comm, 0.0)
+    except Exception:
+        dk = comm.allreduce(float(np.max(K.getDiagonal().array, initial=0.0)), op=_max())
+        dm = comm.allreduce(float(np.max(M.getDiagonal().array, initial=0.0)), op=_max())
+        return solver(K, M, n, comm, -1e-6 * dk / dm)
 
 
-def _slepc(K, M, n, comm):
+def _max():
+    from mpi4py import MPI
+    return MPI.MAX
+
+
+def _slepc(K, M, n, comm, sigma):
     from slepc4py import SLEPc
     eps = SLEPc.EPS().create(comm)
     eps.setOperators(K, M)
     eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
     eps.setDimensions(nev=n)
     eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
-    eps.setTarget(0.0)
+    eps.setTarget(sigma)
     st = eps.getST()
     st.setType(SLEPc.ST.Type.SINVERT)
     ksp = st.getKSP()
@@ -65,16 +80,22 @@ def _csr_gather(A, comm):
     return sp.csr_matrix((v, (r, c)), shape=(N, N))
 
 
-def _scipy(K, M, n, comm):
+def _scipy(K, M, n, comm, sigma):
     import scipy.sparse.linalg as sla
     Ks, Ms = _csr_gather(K, comm), _csr_gather(M, comm)
     vals = None
     if comm.rank == 0:
         free = np.flatnonzero(Ms.diagonal() != 0.0)
         Kf, Mf = Ks[free][:, free], Ms[free][:, free]
-        vals = np.sort(sla.eigsh(Kf.tocsc(), k=n, M=Mf.tocsc(), sigma=0.0,
-                                 which="LM", return_eigenvectors=False))
-    return comm.bcast(vals, root=0)
+        try:
+            vals = np.sort(sla.eigsh(Kf.tocsc(), k=n, M=Mf.tocsc(), sigma=sigma,
+                                     which="LM", return_eigenvectors=False))
+        except Exception as err:
+            vals = err
+    vals = comm.bcast(vals, root=0)
+    if isinstance(vals, Exception):
+        raise RuntimeError(f"eigsh failed: {vals}")
+    return vals
 
 
 def frequencies_hz(eigenvalues: np.ndarray) -> np.ndarray:

@@ -30,6 +30,22 @@ needed (``newton``):
   no factorisation at all.  Converged results are the same to the Newton tolerance.
 
 Static analysis (``solve_static``) always uses full Newton.
+
+For the coupling (one step split in parts; ``step`` is exactly this loop)::
+
+    S.begin_step(dt, t_new)            # predictor U0 = u_n + dt v_n
+    while not converged:
+        K, r = S.assemble()            # K = dR/dU (clamped rows/cols identity), r = -R(U)
+        S.add_nodal_forces(r, dofs, f) # optional: contact forces (global dofs, same on all ranks)
+        ... solve K dU = r (+ constraints) ...
+        S.apply_increment(dU)          # U += dU
+    S.end_step()                       # v, a at t_new; time and step count advance
+
+The unknown is always U = u_{n+1}: ``surface()`` and the probes see u_{n+1}.  With
+Wilson-theta the equation (and so r) holds at ``S.equation_time`` = t_n + theta dt,
+with u_theta = theta^3 U + ... (dynamics.wilson); forces added to r act at that time.
+``assemble(matrix=False)`` refreshes r only, for a modified Newton by the caller.
+``S.M`` (consistent mass, clamped rows/cols zero) and ``S.K0`` are read-only extras.
 """
 from __future__ import annotations
 
@@ -250,13 +266,17 @@ class StructureSolver:
     @property
     def natural_frequencies(self) -> np.ndarray:
         """First two natural frequencies (Hz) of the clamped structure linearised at u = 0:
-        K0 x = (2 pi f)^2 M x."""
+        K0 x = (2 pi f)^2 M x.  Without any clamp, the first two elastic ones (the three
+        rigid-body modes are skipped)."""
         if self._freqs is None:
             Ke = self.K0.copy()
             rows = (self._rstart + self._bc_local).astype(PETSc.IntType)
             Ke.zeroRowsColumns(rows, 1.0)
-            lam = modal.smallest_eigenvalues(Ke, self.M, 2, self.comm, self.eigen_method)
+            free = self.comm.allreduce(len(self._bc_local)) == 0
+            lam = modal.smallest_eigenvalues(Ke, self.M, 5 if free else 2, self.comm, self.eigen_method)
             Ke.destroy()
+            if free:                      # drop the 3 rigid-body modes (lambda ~ 0)
+                lam = lam[lam > 1e-8 * lam.max()][:2]
             self._freqs = modal.frequencies_hz(lam)
         return self._freqs
 

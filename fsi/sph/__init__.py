@@ -4,10 +4,16 @@ numba's on-disk cache (``cache=True``) keys a compiled function on its own sourc
 a change in a function it inlines from another module (the kernel, the equations) would be
 ignored and the stale machine code reused.  So on import the cache of this package is dropped
 whenever any of its sources changed (a hash of all of them is kept next to the cache).
+
+Threads: numba's "workqueue" threading layer is selected (unless NUMBA_THREADING_LAYER is set).
+On this shared 2-core machine the OpenMP layer's spinning barriers collapsed to 1.5 M
+particle-steps/s on 2 threads when another process competed for a core, against 3.2-4.5 M with
+the workqueue layer, measured side by side; it must be chosen before the first parallel call.
 """
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 
@@ -28,3 +34,7 @@ def _drop_stale_numba_cache() -> None:
 
 
 _drop_stale_numba_cache()
+
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    import numba
+    numba.config.THREADING_LAYER = "workqueue"

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-from conftest import CASES
 
 L, H, E, NU, RHO = 0.079, 0.005, 10.0e6, 0.4, 1100.0
 EI = E / (1 - NU ** 2) * H ** 3 / 12

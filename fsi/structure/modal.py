@@ -9,7 +9,6 @@ by scipy ``eigsh`` (shift-invert at 0) on the matrices gathered to rank 0.
 from __future__ import annotations
 
 import numpy as np
-from petsc4py import PETSc
 
 
 def smallest_eigenvalues(K, M, n: int, comm, method: str = "auto") -> np.ndarray:

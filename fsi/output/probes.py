@@ -6,12 +6,14 @@ compared bit for bit with an uninterrupted one.  Only rank 0 writes.
 from __future__ import annotations
 
 import os
+import time
 
 
 class ProbeWriter:
     def __init__(self, path: str, names: list[str], active: bool = True, resume_bytes: int | None = None):
         self.path, self.names, self.active = path, list(names), active
         self.fh = None
+        self._last_flush = time.monotonic()
         if not active:
             return
         if resume_bytes is not None and os.path.exists(path):
@@ -27,6 +29,10 @@ class ProbeWriter:
     def write(self, t: float, values: list[float]) -> None:
         if self.fh is not None:
             self.fh.write(",".join(f"{v:.17g}" for v in [t, *values]) + "\n")
+            now = time.monotonic()
+            if now - self._last_flush > 1.0:      # let users follow a run (tail -f), cheaply
+                self.fh.flush()
+                self._last_flush = now
 
     def flush(self) -> int:
         """Flush to disk; return the file size (the resume point)."""

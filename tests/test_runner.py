@@ -1,0 +1,168 @@
+"""The runner's contract: outputs, checkpoint and resume (even after SIGKILL), Ctrl-C,
+failures caught within a step, and "a section a scene lacks costs nothing"."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import CASES, REPO, run_fsi
+
+# A coarse dam break (fluid only): 800 particles, ~0.7 s of numba work per 1000 steps.
+FLUID_SET = ["fluid.spacing=0.005", "run.end_time=0.12", "run.output_every=0.004",
+             "run.frames_every=1.0"]
+# The Antoci gate alone, released from a sudden tip load: a few ms per step.
+STRUCT_SET = ["run.end_time=0.06", "structure.geometry.cells=[2, 10]"]
+
+
+def _popen(args):
+    cmd = [sys.executable, "-m", "fsi.run", *map(str, args)]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _sets(items):
+    out = []
+    for s in items:
+        out += ["--set", s]
+    return out
+
+
+def _wait_for_checkpoints(proc, out, n_ckpt_rows, timeout=240):
+    """Wait until the run has written a checkpoint beyond some rows of probes."""
+    t0 = time.time()
+    ck = out / "checkpoint" / "rank0000.npz"
+    while time.time() - t0 < timeout:
+        if proc.poll() is not None:
+            pytest.fail(f"run ended before it could be interrupted: {proc.stderr.read()}")
+        if ck.is_file() and (out / "probes.csv").is_file():
+            rows = (out / "probes.csv").read_text().count("\n") - 1
+            if rows >= n_ckpt_rows:
+                return
+        time.sleep(0.05)
+    pytest.fail("no checkpoint appeared")
+
+
+def _probes(path):
+    return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+@pytest.mark.parametrize("kind", ["fluid", "structure"])
+def test_resume_after_sigkill_matches_uninterrupted_run(tmp_path, kind):
+    case, sets = ((CASES / "dam_break.toml", FLUID_SET + ["run.checkpoint_every=100"]) if kind == "fluid" else
+                  (CASES / "cantilever_vibration.toml", STRUCT_SET + ["run.checkpoint_every=10"]))
+    full = tmp_path / "full"
+    r = run_fsi([case, "--out", full, *_sets(sets)])
+    assert r.returncode == 0, r.stderr
+    ref = _probes(full / "probes.csv")
+
+    cut = tmp_path / "cut"
+    proc = _popen([case, "--out", cut, *_sets(sets)])
+    _wait_for_checkpoints(proc, cut, len(ref) // 3)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = _probes(cut / "probes.csv")
+    assert len(partial) < len(ref), "the run finished before it was killed"
+    r = run_fsi(["--resume", cut])
+    assert r.returncode == 0, r.stderr
+    got = _probes(cut / "probes.csv")
+    assert got.shape == ref.shape
+    # the same arithmetic in the same order: equal to round-off (1e-9 relative to the signal)
+    assert np.array_equal(np.isnan(got), np.isnan(ref))       # e.g. a water level over dry floor
+    got, ref = np.nan_to_num(got), np.nan_to_num(ref)
+    scale = np.abs(ref).max(axis=0) + 1e-300
+    assert np.max(np.abs(got - ref) / scale) < 1e-9
+    s = json.loads((cut / "summary.json").read_text())
+    assert s["status"] == "ok" and s["steps"] == json.loads((full / "summary.json").read_text())["steps"]
+
+
+def test_ctrl_c_stops_cleanly_with_a_checkpoint_and_resumes(tmp_path):
+    out = tmp_path / "run"
+    sets = [x for x in FLUID_SET if not x.startswith("run.end_time")] + ["run.checkpoint_every=100000",
+                                                                          "run.end_time=0.6"]
+    proc = _popen([CASES / "dam_break.toml", "--out", out, *_sets(sets)])
+    t0 = time.time()
+    while not (out / "probes.csv").is_file() or (out / "probes.csv").read_text().count("\n") < 5:
+        assert time.time() - t0 < 240 and proc.poll() is None, "run did not start"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=120)
+    assert proc.returncode == 130
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted" and "resume" in s["error"]
+    assert (out / "checkpoint" / "rank0000.npz").is_file()
+    r = run_fsi(["--resume", out])
+    assert r.returncode == 0, r.stderr
+    t = _probes(out / "probes.csv")[:, 0]
+    assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(0.6, abs=1e-4)   # no row twice, none lost
+    assert json.loads((out / "summary.json").read_text())["status"] == "ok"
+
+
+def test_blow_up_is_caught_within_a_step_and_keeps_outputs(tmp_path):
+    out = tmp_path / "run"
+    # 8x the stable time step: the fluid explodes; the speed bound (c0) catches it.
+    r = run_fsi([CASES / "dam_break.toml", "--out", out, *_sets(FLUID_SET + ["run.dt=1.2e-3", "run.end_time=0.5"])])
+    assert r.returncode == 1, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed"
+    assert ("above the bound" in s["error"] or "NaN" in s["error"]) and "t =" in s["error"]
+    assert "run failed" in r.stderr
+    assert (out / "probes.csv").is_file() and (out / "case.toml").is_file()
+    assert s["steps"] < 400            # stopped soon after it went wrong, not at the end
+
+
+SCRIPT = """
+import sys
+from fsi.run import main
+code = main(sys.argv[1:])
+mods = sorted(m for m in sys.modules if m.split('.')[0] in ('dolfinx', 'ufl', 'petsc4py', 'numba')
+              or m.startswith('fsi.sph') or m.startswith('fsi.coupling') or m.startswith('fsi.structure'))
+print('MODULES', ' '.join(mods))
+sys.exit(code)
+"""
+
+
+def _modules(tmp_path, case, sets):
+    p = tmp_path / "probe_imports.py"
+    p.write_text(SCRIPT)
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    r = subprocess.run([sys.executable, str(p), str(case), "--out", str(tmp_path / "o"), *_sets(sets)],
+                       cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    line = [ln for ln in r.stdout.splitlines() if ln.startswith("MODULES")][0]
+    return set(line.split()[1:])
+
+
+def test_structure_only_run_imports_no_sph(tmp_path):
+    mods = _modules(tmp_path, CASES / "cantilever_vibration.toml", ["run.end_time=0.005"])
+    assert not any(m.startswith(("fsi.sph", "fsi.coupling")) for m in mods), mods
+    assert not any(m.split(".")[0] == "numba" for m in mods), mods
+
+
+def test_fluid_only_run_imports_no_dolfinx_nor_petsc(tmp_path):
+    mods = _modules(tmp_path, CASES / "dam_break.toml", FLUID_SET[:1] + ["run.end_time=0.002"])
+    assert not any(m.split(".")[0] in ("dolfinx", "ufl", "petsc4py") for m in mods), mods
+    assert not any(m.startswith(("fsi.structure", "fsi.coupling")) for m in mods), mods
+
+
+def test_outputs_follow_the_contract(tmp_path):
+    out = tmp_path / "run"
+    r = run_fsi([CASES / "dam_break.toml", "--out", out, *_sets(FLUID_SET[:1] + ["run.end_time=0.02"])])
+    assert r.returncode == 0, r.stderr
+    header = (out / "probes.csv").read_text().splitlines()[0]
+    assert header == "time,level_column,level_mid,p_floor"
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("status", "steps", "wall_seconds", "fluid_particles", "structure_dofs", "ranks",
+                "max_penetration", "momentum_imbalance", "sph_seconds", "structure_seconds",
+                "coupling_seconds"):
+        assert key in s, key
+    assert s["status"] == "ok" and s["fluid_particles"] == 800 and s["structure_dofs"] == 0
+    import tomllib
+    again = tomllib.loads((out / "case.toml").read_text())
+    assert again["fluid"]["spacing"] == 0.005       # the case as run, override applied

@@ -137,7 +137,11 @@ def test_dam_break_surge_front():
     T ~ 1-3 (release of the gate, digitising), so the criterion is: at every experimental point
     with 0 < T <= 3, Z_sim lies within 8 % of the band spanned by the three experiments at
     that T (each interpolated within its own range, (0, 1) added to each):
-    0.92 min_k Z_k(T) <= Z_sim(T) <= 1.08 max_k Z_k(T)."""
+    0.92 min_k Z_k(T) <= Z_sim(T) <= 1.08 max_k Z_k(T).
+    Measured at this spacing: 5.9 % ahead of the single data sets on average (RMS 7.3 %, at
+    most 12.8 %).  Not a converged number: free-slip inviscid WCSPH runs ahead of the
+    experiments (their gate release delays the start), more so as dx (and with it the
+    artificial viscosity alpha c0 h) shrinks: a/80 gives +9 % on average."""
     a = 0.1
     dx = a / 40
     F = FluidSolver(fluid(dx, [((0.0, 0.0), (a, 2 * a))]), tank(5 * a, 3 * a), (0.0, -G), None, threads=1)

@@ -133,14 +133,26 @@ class Coupler:
         else:
             vrel_t = np.zeros(k)
         loc = np.column_stack((w.dofs[con.a], w.dofs[con.b])).astype(np.float64) if k else np.zeros((0, 4))
-        pack = np.column_stack((loc, con.xi, con.n, t_tan, 2.0 * m / dt ** 2, target, vrel_t, m)) if k \
-            else np.zeros((0, 14))
+        fixed = getattr(surf, "fixed", None)
+        if fixed is None:
+            fixed = np.zeros(len(w.points), dtype=bool)
+        fx = np.column_stack((fixed[con.a], fixed[con.a], fixed[con.b], fixed[con.b])).astype(np.float64) \
+            if k else np.zeros((0, 4))
+        pack = np.column_stack((loc, con.xi, con.n, t_tan, 2.0 * m / dt ** 2, target, vrel_t, m, fx)) if k \
+            else np.zeros((0, 17))
         allc, off = self._gather(pack)
         C = len(allc)
         dofs = allc[:, 0:4].astype(np.int64)
         xi, n, tt = allc[:, 4], allc[:, 5:7], allc[:, 7:9]
         mu, tgt, vrt, mass = allc[:, 9], allc[:, 10], allc[:, 11], allc[:, 12]
-        cs = np.column_stack(((1 - xi)[:, None] * n, xi[:, None] * n))
+        # clamped DOFs (Surface.fixed) have a prescribed zero increment: their share of the
+        # contact goes to the support, so they take no part in the coupled system (in K their
+        # rows are identity; a μ-spring added there would let the clamp move).  ``free``
+        # zeroes their coefficients in the system; the impulse measured for the momentum
+        # balance keeps them (what the clamp passes on to the support).
+        free = 1.0 - allc[:, 13:17]
+        cs_full = np.column_stack(((1 - xi)[:, None] * n, xi[:, None] * n))
+        cs = cs_full * free
         sgn = np.sign(vrt)
         mu_f = np.full(C, self.friction)
         T["detect"] += time.perf_counter() - t0
@@ -174,7 +186,7 @@ class Coupler:
                 as_total += 1
                 if self.friction > 0.0:
                     w_dir = n - (mu_f * sgn)[:, None] * tt
-                    ws = np.column_stack(((1 - xi)[:, None] * w_dir, xi[:, None] * w_dir))
+                    ws = np.column_stack(((1 - xi)[:, None] * w_dir, xi[:, None] * w_dir)) * free
                 UC = np.einsum("ij,ij->i", cs, Uacc[dofs])
                 r_p = -mu[:, None] * uacc
                 r_l = -tgt + np.einsum("ij,ij->i", n, uacc) - UC
@@ -223,7 +235,8 @@ class Coupler:
         p_fluid = self.comm.allreduce(p_fluid, op=MPI.SUM)
         # impulse given to the structure: Δt × (−Ws^T λ) summed over its x and y DOFs
         lam = np.where(active, lam, 0.0)
-        fvec = self._contact_force_vec(r, dofs, ws, lam)
+        ws_full = np.column_stack(((1 - xi)[:, None] * w_dir, xi[:, None] * w_dir))
+        fvec = self._contact_force_vec(r, dofs, ws_full, lam)
         xd, yd = np.unique(surf.dofs[:, 0]), np.unique(surf.dofs[:, 1])
         lo, hi = fvec.getOwnershipRange()
         fa = fvec.getArray(readonly=True)

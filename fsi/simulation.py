@@ -59,6 +59,7 @@ class Simulation:
         self.dt = self._time_step()
         self.coupler = (_build_coupler(case, self.structure, self.fluid, comm, self.dt)
                         if case.coupled else None)
+        self._check_probe_points()
         self.t, self.steps = 0.0, 0
         self.n_out = self.n_frame = 0
         self.wall_before = 0.0            # wall seconds of earlier segments of a resumed run
@@ -88,6 +89,12 @@ class Simulation:
         f2 = max(self.structure.natural_frequencies)
         return min(run.output_every, 1.0 / (50.0 * f2))
 
+    def _check_probe_points(self) -> None:
+        """A structure probe must sit in the structure (checked before any output)."""
+        for i, p in enumerate(self.case.probes):
+            if p.quantity in ("displacement", "velocity") and not self.structure.contains(p.point):
+                raise CaseError(f"probe[{i}].point", list(p.point), "a point inside the structure's reference shape")
+
     def probe_values(self) -> list[float]:
         vals = []
         for p in self.case.probes:
@@ -100,6 +107,16 @@ class Simulation:
     # ------------------------------------------------------------------ one step
     def step(self) -> None:
         dt, t_new = self.dt, self.t + self.dt
+        try:
+            self._advance(dt, t_new)
+        except RuntimeError as err:          # Newton not converging, a solver failure
+            if isinstance(err, RunFailure):
+                raise
+            raise RunFailure(f"{type(err).__name__}: {err}", time=t_new) from err
+        self.t, self.steps = t_new, self.steps + 1
+        self._check_health()
+
+    def _advance(self, dt: float, t_new: float) -> None:
         if self.fluid is not None:
             self.fluid.step(dt)                               # 1. SPH step
         if self.coupler is not None:
@@ -110,8 +127,6 @@ class Simulation:
         elif self.structure is not None:
             info = self.structure.step(dt, t_new)             # structure alone: its own Newton
             self.newton_total += info.get("newton_iterations", 0)
-        self.t, self.steps = t_new, self.steps + 1
-        self._check_health()
 
     def _check_health(self) -> None:
         """Stop within one step of a blow-up: NaN, a particle faster than the bound
@@ -129,6 +144,8 @@ class Simulation:
                 bad = 1.0
                 where = (f"fluid particle speed {sp[i]:.3g} m/s above the bound {self.speed_bound:.3g} m/s "
                          f"at x = ({self.fluid.x[i, 0]:.4g}, {self.fluid.x[i, 1]:.4g})")
+        if self.structure is not None and not bad and not np.isfinite(self.structure.u.x.array).all():
+            bad, where = 2.0, "NaN in the structure's displacement"
         flag = self.comm.allreduce(bad, op=_max_op())
         if flag > 0:
             msgs = self.comm.allgather(where)

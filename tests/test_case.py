@@ -87,6 +87,7 @@ BAD = [
     (STRUCTURE.replace("youngs_modulus = 10.0e6\n", ""), [], ["structure.youngs_modulus", "required"]),
     (STRUCTURE, ["probe.0.quantity='pressure'"], ["probe[0].quantity", "this scene has no [fluid]"]),
     (STRUCTURE, ["runn.end_time=1"], ["runn", "did you mean [run]"]),
+    (STRUCTURE, ["probe.0.point=[0.2, 0.0]"], ["probe[0].point", "[0.2, 0.0]", "inside the structure"]),
     (FLUID, ["fluid.spacing=0"], ["fluid.spacing", "positive spacing"]),
     (FLUID, ["fluid.spacing=-0.001"], ["fluid.spacing", "-0.001", "positive spacing"]),
     (FLUID.replace("sound_speed = 20.0\n", ""), [], ["fluid.sound_speed", "required"]),

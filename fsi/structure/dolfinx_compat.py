@@ -185,3 +185,9 @@ def open_vtk(comm, path: str):
 def write_vtk(fh, functions, t: float):
     """0.5/0.9: ``VTKFile.write_function(list, t)``."""
     fh.write_function(functions, t)
+
+
+def assemble_scalar(M, comm) -> float:
+    """Integral of a compiled scalar form over the whole mesh (sum over ranks).
+    0.5 and 0.9: ``dolfinx.fem.assemble_scalar`` returns the rank's part."""
+    return comm.allreduce(float(dolfinx.fem.assemble_scalar(M)))

@@ -144,6 +144,7 @@ class StructureSolver:
         self._f_int_form = compat.form(r_int, jit)
         self._tangent_form = compat.form(self._cu * ufl.derivative(r_int, self.ueq, du), jit)
         self._mass_form = compat.form(self._rho * ufl.inner(du, w) * dx, jit)
+        self._psi_form = compat.form(material.strain_energy(cfg.material, F, self._lmbda, self._mu) * dx, jit)
         grav_form = compat.form(self._rho * ufl.inner(self._g, w) * dx, jit)
         trac_forms = []
         for ld in cfg.loads:
@@ -189,6 +190,8 @@ class StructureSolver:
         n = len(self.u.x.array)
         self._ku, self._kv, self._ka, self._kav = (np.zeros(n) for _ in range(4))
         self._surface = None
+        self._damping_work = 0.0
+        self._external_work = 0.0
         self._probe_cache = {}
         self._writers = {}
         if analysis == "dynamic":
@@ -396,9 +399,46 @@ class StructureSolver:
         self.a.x.array[:] += c.a_new.cU * U
         if self.ueq is not self.u:
             self.ueq.x.array[:] = U
+        self._account_energy()
         self.t = self._t_new
         self.steps += 1
         self._in_step = False
+
+    # ==================================================================== energy
+    def _account_energy(self):
+        """Work done over the step just solved (trapezoidal in time):
+        damping  D += dt v_m^T C v_m,  C = b0 M + b1 K0,  v_m = (v_n + v_{n+1})/2;
+        tractions W += f_t(t_m) . (u_{n+1} - u_n)  (gravity is in the potential energy)."""
+        n = self._nown
+        b0, b1 = self.rayleigh
+        if b0 or b1:
+            w = self._w.array
+            w[:] = 0.5 * (self.vn.x.array[:n] + self.v.x.array[:n])
+            self.M.mult(self._w, self._tmp)
+            cv = b0 * self._tmp.array.copy()
+            if b1:
+                self.K0.mult(self._w, self._tmp)
+                cv += b1 * self._tmp.array
+            self._damping_work += self._dt * self.comm.allreduce(float(np.dot(w, cv)))
+        if self.cfg.loads:
+            tm = 0.5 * (self.t + self._t_new)
+            du = self.u.x.array[:n] - self.un.x.array[:n]
+            work = sum(dynamics.ramp(tm, ld.ramp_time) * float(np.dot(f, du))
+                       for ld, f in zip(self.cfg.loads, self._f_loads))
+            self._external_work += self.comm.allreduce(work)
+
+    def energy(self) -> dict:
+        """Stored energies (J per unit width) and accumulated works:
+        kinetic ½ vᵀMv, elastic ∫ψ(F) dX, gravitational −∫ρ g·u dX (relative to the
+        reference configuration), damping_dissipated ∫ vᵀCv dt, external_work of tractions."""
+        n = self._nown
+        self._w.array[:] = self.v.x.array[:n]
+        self.M.mult(self._w, self._tmp)
+        kin = 0.5 * self.comm.allreduce(float(np.dot(self._w.array, self._tmp.array)))
+        grav = -self.comm.allreduce(float(np.dot(self._f_grav, self.u.x.array[:n])))
+        return {"structure_kinetic": kin, "structure_elastic": compat.assemble_scalar(self._psi_form, self.comm),
+                "structure_gravitational": grav, "damping_dissipated": self._damping_work,
+                "external_work": self._external_work}
 
     # ==================================================================== solves
     def _factorise(self):
@@ -601,7 +641,8 @@ class StructureSolver:
         return {"u": self.u.x.array[:n].copy(), "v": self.v.x.array[:n].copy(),
                 "a": self.a.x.array[:n].copy(), "t": np.array([self.t]),
                 "steps": np.array([self.steps], dtype=np.int64),
-                "factor_dt": np.array([fdt]), "factor_ueq": self._tangent_ueq.copy()}
+                "factor_dt": np.array([fdt]), "factor_ueq": self._tangent_ueq.copy(),
+                "works": np.array([self._damping_work, self._external_work])}
 
     def set_state(self, state: dict):
         n = self._nown
@@ -612,6 +653,8 @@ class StructureSolver:
             compat.scatter_forward(f)
         self.t = float(state["t"][0])
         self.steps = int(state["steps"][0])
+        if "works" in state:
+            self._damping_work, self._external_work = (float(x) for x in state["works"])
         fdt = float(state.get("factor_dt", [0.0])[0])
         self._factor_dt = None
         if fdt > 0.0:                     # rebuild the factorisation the run was using

@@ -1,0 +1,26 @@
+"""The energy balance the stability study reports: on a structure alone, what is stored
+plus what damping dissipated equals the work of the loads (Newmark average acceleration
+conserves energy for a linear system; SVK at this amplitude is nearly linear)."""
+import numpy as np
+import pytest
+
+from conftest import CASES, run_fsi
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.05])
+def test_structure_energy_balance(tmp_path, zeta):
+    out = tmp_path / "run"
+    r = run_fsi([CASES / "cantilever_vibration.toml", "--out", out, "--set", "run.end_time=0.15",
+                 "--set", "structure.geometry.cells=[2, 15]", "--set", f"structure.damping_ratio={zeta}",
+                 "--set", "gravity.g=[0.0, 0.0]"])
+    assert r.returncode == 0, r.stderr
+    names = (out / "energy.csv").read_text().splitlines()[0].split(",")
+    e = {n: c for n, c in zip(names, np.loadtxt(out / "energy.csv", delimiter=",", skiprows=1).T)}
+    stored = e["structure_kinetic"] + e["structure_elastic"] + e["structure_gravitational"]
+    W, D = e["external_work"], e["damping_dissipated"]
+    resid = stored - stored[0] - (W - W[0]) + (D - D[0])
+    assert np.abs(resid).max() < 0.01 * np.abs(W).max(), (np.abs(resid).max(), np.abs(W).max())
+    if zeta == 0.0:
+        assert np.all(D == 0.0)
+    else:
+        assert D[-1] > 0.2 * W[-1]     # damping takes a real share over 2 periods at 5 %

@@ -112,6 +112,9 @@ def _dt_override(case: str, spacing: float) -> list[str]:
     return [f"run.dt={dt * spacing / sp:.6g}"] if dt else []
 
 
+END_TIME: float | None = None      # --end-time: every run shortened (smoke tests of the report)
+
+
 def resolution_specs(case: str, spacings, ranks: int, extra=()) -> list[RunSpec]:
     specs = []
     for sp in spacings:
@@ -121,6 +124,8 @@ def resolution_specs(case: str, spacings, ranks: int, extra=()) -> list[RunSpec]
             nx = cells[0] if case != "long_gate" else max(1, round(cells[0] * 3 / 4))
             ov.append(f"structure.geometry.cells=[{nx}, {cells[1]}]")
         ov += list(extra)
+        if END_TIME is not None:
+            ov.append(f"run.end_time={END_TIME}")
         specs.append(RunSpec(case, f"dx{sp * 1e3:g}mm", ov, ranks))
     return specs
 
@@ -274,8 +279,7 @@ def validation_report(args, runs: Path, out: Path, log=print) -> list[str]:
 
     # --- elastic obstacle
     log("[elastic_obstacle]")
-    specs = resolution_specs("elastic_obstacle", [max(spacings[-1], 0.0013)] if args.quick else
-                             sorted({max(s, 0.0013) for s in spacings}, reverse=True),
+    specs = resolution_specs("elastic_obstacle", spacings[-1:] if args.quick else spacings,
                              args.ranks, extra=["run.frames_every=0.1"])
     md += ["### elastic_obstacle", "", "| run | status | particles | wall [s] | RMS vs mean of 4 (t <= 0.7 s) [mm] | peak error [mm] |",
            "|---|---|---|---|---|---|"]
@@ -326,7 +330,7 @@ def studies_report(args, runs: Path, out: Path, log=print) -> list[str]:
            "| ζ | status | RMS vs mean of 4 [mm] | peak tip x [mm] |", "|---|---|---|---|"]
     curves = []
     for z in (0.0, 0.02, 0.05, 0.08):
-        spec = resolution_specs("elastic_obstacle", [max(sp, 0.0013)], args.ranks,
+        spec = resolution_specs("elastic_obstacle", [sp], args.ranks,
                                 extra=[f"structure.damping_ratio={z}"])[0]
         spec.label += f"_zeta{int(round(z * 100))}"
         s = run(spec, runs, log)
@@ -373,8 +377,8 @@ def studies_report(args, runs: Path, out: Path, log=print) -> list[str]:
 
 def stability_specs(spacing: float, end_time: float) -> list[tuple[str, RunSpec]]:
     """One thing varied at a time on the Antoci set-up (issue 5)."""
-    base = resolution_specs("antoci_gate", [spacing], 1)[0].overrides + [f"run.end_time={end_time}"]
-    dt_base = [o for o in base if o.startswith("run.dt=")]
+    base = resolution_specs("antoci_gate", [spacing], 1)[0].overrides
+    base = [o for o in base if not o.startswith("run.end_time")] + [f"run.end_time={end_time}"]
     base_nodt = [o for o in base if not o.startswith("run.dt=")]
     cells = GATE_CELLS.get(round(spacing, 6), (2, 15))
     variants = [("reference (E = 10 MPa)", [])]
@@ -388,20 +392,27 @@ def stability_specs(spacing: float, end_time: float) -> list[tuple[str, RunSpec]
     variants.append(("water column 4x higher", ["fluid.block.0.upper=[0.1, 0.56]",
                                                 "wall.0.points=[[0.0, 0.7], [0.0, 0.0], [0.5, 0.0], [0.5, 0.7]]",
                                                 "wall.1.points=[[0.1, 0.079], [0.1, 0.7]]", "fluid.sound_speed=60.0"]))
-    variants.append(("dt = 1x CFL", ["run.dt=0"]))      # placeholder, replaced below
-    variants.append(("dt = 2x CFL", ["run.dt=0"]))
+    dt_cfl = cfl_step("antoci_gate", spacing)
+    variants.append((f"dt = 1x CFL step ({dt_cfl:.3g} s)", [f"run.dt={dt_cfl:.6g}"]))
+    variants.append((f"dt = 2x CFL step ({2 * dt_cfl:.3g} s)", [f"run.dt={2 * dt_cfl:.6g}"]))
     variants += [("Q1 elements", ["structure.geometry.degree=1"]), ("Q2 elements", ["structure.geometry.degree=2"])]
     variants += [("Newmark", ["structure.integrator='newmark'"]), ("Wilson-theta", ["structure.integrator='wilson'"])]
     out = []
     for i, (label, ov) in enumerate(variants):
-        if label.startswith("dt ="):
-            k = 1.0 if "1x" in label else 2.0
-            ov = [f"run.cfl={min(1.0, 0.2 * k)}"]
-            spec_ov = base_nodt + ov
-        else:
-            spec_ov = base + ov
+        # the dt variants and the faster (higher c0) impact take their step from the CFL condition
+        spec_ov = (base_nodt if label.startswith(("dt =", "water column")) else base) + ov
         out.append((label, RunSpec("antoci_gate", f"stability_{i:02d}", spec_ov, 1)))
     return out
+
+
+def cfl_step(case: str, spacing: float) -> float:
+    """The step the runner takes without run.dt at t = 0 (fluid at rest): the smallest of
+    the acoustic, viscous and body-force limits of fsi.sph.integrate at the case's CFL."""
+    from fsi import case as fcase
+    from fsi.sph.integrate import stable_dt_parts
+    c = fcase.load(str(CASES / f"{case}.toml"), [f"fluid.spacing={spacing}"])
+    g = float(np.hypot(*c.gravity))
+    return min(stable_dt_parts(c.fluid.h, c.fluid.sound_speed, c.fluid.alpha, 0.0, g, c.run.cfl).values())
 
 
 def stability_report(args, runs: Path, out: Path, log=print) -> list[str]:
@@ -433,7 +444,10 @@ def main(argv=None) -> int:
     p.add_argument("--runs", default=str(REPO / "runs"))
     p.add_argument("--out", default=str(REPO / "report"))
     p.add_argument("--quick", action="store_true", help="the finest spacing only for the obstacle and long gate")
+    p.add_argument("--end-time", type=float, default=None, help="shorten every run (smoke test)")
     args = p.parse_args(argv)
+    global END_TIME
+    END_TIME = args.end_time
     runs, out = Path(args.runs), Path(args.out)
     runs.mkdir(parents=True, exist_ok=True)
     out.mkdir(parents=True, exist_ok=True)

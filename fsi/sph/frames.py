@@ -54,7 +54,9 @@ def update_pvd(pvd: str, t: float, rel: str) -> None:
     """Add (t, rel) to a .pvd collection, dropping entries at or after t (a resumed run)."""
     entries = []
     if os.path.isfile(pvd):
-        for m in re.finditer(r'<DataSet timestep="([^"]+)"[^>]*file="([^"]+)"', open(pvd).read()):
+        with open(pvd) as fh:
+            text = fh.read()
+        for m in re.finditer(r'<DataSet timestep="([^"]+)"[^>]*file="([^"]+)"', text):
             if float(m.group(1)) < t - 1e-15 and m.group(2) != rel:
                 entries.append((float(m.group(1)), m.group(2)))
     entries.append((t, rel))

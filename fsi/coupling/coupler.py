@@ -43,13 +43,13 @@ from mpi4py import MPI
 from fsi.coupling import ssosd, update
 from fsi.coupling.contact import detect
 from fsi.coupling.surface import build_bins, sample_points, wetted
-from fsi.coupling.system import Rows, make_system
+from fsi.coupling.system import Rows, WoodburySystem, make_system
 
 
 class Coupler:
     """Monolithic SPH–FEM coupling through node-to-segment contact (see module doc)."""
 
-    def __init__(self, cfg, S, F, comm, dt, gravity=None, v_max=None, method="condensed",
+    def __init__(self, cfg, S, F, comm, dt, gravity=None, v_max=None, method="auto",
                  factor="auto", newton_rtol=1e-8, newton_maxit=25, set_acceleration=False):
         self.cfg, self.S, self.F, self.comm = cfg, S, F, comm
         self.method = method
@@ -73,6 +73,8 @@ class Coupler:
             if self.v_max > 0 and comm.Get_rank() == 0:
                 ssosd.check_depth(self.layer_depth, self.v_max, dt)
         self._prev_points = None
+        self._rhs_only = None
+        self._refresh_next = False
         self._steps = 0
         self._contacts_total = 0
         self.stats = {"momentum_imbalance": 0.0, "max_penetration": 0.0, "contacts": 0,
@@ -166,8 +168,16 @@ class Coupler:
         w_dir = n
         newton = as_total = 0
         r0 = du0 = du = 0.0
+        wood = isinstance(self.system, WoodburySystem)
+        rn_prev = math.inf
         for it in range(self.newton_maxit + 1):
-            K, r = self._struct(S.assemble)
+            if wood:
+                need = self.system.lu is None or self.system.dt != dt or self._refresh_next
+                K, r = self._assemble(need)
+                if need:
+                    self._refresh(K, surf, dt)
+            else:
+                K, r = self._struct(S.assemble)
             if Uacc is None:
                 Uacc = np.zeros(r.getSize())
             # structural residual including the contact forces of the current λ
@@ -181,7 +191,16 @@ class Coupler:
             elif (rn <= self.newton_rtol * max(r0, fcn) or du <= 1e-12 * du0
                   or it == self.newton_maxit):
                 break
+            if wood and it >= 1 and rn > 0.1 * rn_prev and rn > 1e-6 * max(r0, fcn) and not need:
+                # the frozen tangent no longer contracts well: refresh it at this iterate
+                K, r = self._assemble(True)
+                self._refresh(K, surf, dt)
+            if wood and it >= 3 and rn > 1e-6 * max(r0, fcn):
+                self._refresh_next = True        # a slow step: fresh tangent for the next one
+            rn_prev = rn
             ts = time.perf_counter()
+            if wood:
+                self.system.set_rhs(r)
             for pas in range(self.max_as):
                 as_total += 1
                 if self.friction > 0.0:
@@ -271,6 +290,29 @@ class Coupler:
                           contacts_mean=self._contacts_total / self._steps,
                           momentum_fluid=p_fluid, impulse_structure=imp)
         return self.stats
+
+    def _assemble(self, matrix: bool):
+        """S.assemble(matrix=...) where the structure offers it (refresh r only when
+        ``matrix`` is False), else the full S.assemble()."""
+        if self._rhs_only is None:
+            import inspect
+            try:
+                self._rhs_only = "matrix" in inspect.signature(self.S.assemble).parameters
+            except (TypeError, ValueError):
+                self._rhs_only = False
+        if self._rhs_only:
+            return self._struct(self.S.assemble, matrix)
+        return self._struct(self.S.assemble)
+
+    def _refresh(self, K, surf, dt):
+        """New factorisation of K (and Z) for the Woodbury system."""
+        t = time.perf_counter()
+        fixed = getattr(surf, "fixed", None)
+        dofs = surf.dofs if fixed is None else surf.dofs[~np.asarray(fixed, dtype=bool)]
+        self.system.refresh(K, dofs)
+        self.system.dt = dt
+        self._refresh_next = False
+        self.stats["timings"]["solve"] += time.perf_counter() - t
 
     def _contact_force_vec(self, r, dofs, ws, lam):
         """Vector (layout of r) of Ws^T λ: what the contact adds to the structure's

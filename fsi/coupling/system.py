@@ -253,10 +253,114 @@ class NestSystem(_Base):
         return self.dU, dU_all, lam, dup
 
 
+class WoodburySystem:
+    """Serial fast path: the condensed system of ``CondensedSystem`` solved through a
+    factorisation of K alone that is kept across Newton iterations and time steps, the
+    contact springs entering by the Sherman–Morrison–Woodbury identity on the wetted DOFs.
+
+    The contact adds E P E^T to K, with E the columns of the t structure DOFs touched by
+    active contacts and P = W_T^T diag(μ) C_T (t × t).  With Z = K^{-1} E_S for all the
+    wetted DOFs S (computed once per factorisation of K) and G = E_S^T Z:
+
+        (K + E P E^T)^{-1} (r + E q) = y − Z_T (I + P G_TT)^{-1} P y_T,
+        y = K^{-1} r + Z_T q,      q = W_T^T (μ r_l + n·r_p)
+
+    exact for the K that was factorised (one back-substitution per Newton iteration, a
+    t × t dense solve per active-set pass, no sparse factorisation per step).  The coupler
+    refreshes K (``refresh``) when the step size changes or Newton's residual contracts by
+    less than 0.1 per iteration; between refreshes the structure's part of Newton is a
+    modified Newton (the contact part is always exact).  Converged results agree with the
+    full Newton to the Newton tolerance.  SuperLU (scipy) factorises K (≈1100 DOFs).
+    """
+
+    def __init__(self, comm, factor: str = "auto"):
+        self.comm = comm
+        self.timings = {"assemble": 0.0, "factor_solve": 0.0, "refresh": 0.0}
+        self.refreshes = 0
+        self.lu = None
+        self.dt = None
+        self._y = None
+
+    def refresh(self, K, surface_dofs: np.ndarray):
+        """Factorise K (a sequential AIJ) and compute Z = K^{-1} E_S for the wetted DOFs."""
+        import scipy.sparse.linalg as spla
+        t0 = time.perf_counter()
+        ia, ja, a = K.getValuesCSR()
+        n = K.getSize()[0]
+        A = sp.csr_matrix((a, ja, ia), shape=(n, n)).tocsc()
+        self.lu = spla.splu(A)
+        self.N = n
+        S = np.unique(np.asarray(surface_dofs, dtype=np.int64).ravel())
+        self.S = S
+        self.col = np.full(n, -1, dtype=np.int64)
+        self.col[S] = np.arange(len(S))
+        E = np.zeros((n, len(S)))
+        E[S, np.arange(len(S))] = 1.0
+        self.Z = np.asfortranarray(self.lu.solve(E))          # (N, s)
+        self.G = np.ascontiguousarray(self.Z[S, :])            # (s, s)
+        if not hasattr(self, "dU"):
+            self.dU = K.createVecRight()
+        self.refreshes += 1
+        self.timings["refresh"] += time.perf_counter() - t0
+
+    def set_rhs(self, r):
+        """y_r = K^{-1} r for this Newton iteration (reused by every active-set pass)."""
+        t0 = time.perf_counter()
+        self._yr = self.lu.solve(np.asarray(r.getArray(readonly=True), dtype=np.float64))
+        self.timings["factor_solve"] += time.perf_counter() - t0
+
+    def solve(self, K, r, rows: Rows):
+        """Same result as ``CondensedSystem.solve`` for the factorised K (see class doc);
+        ``set_rhs(r)`` must have been called for this r."""
+        t0 = time.perf_counter()
+        c = len(rows)
+        y = self._yr
+        if c:
+            cols = self.col[rows.dofs]                         # (c,4), −1 on DOFs not in S
+            ok = (cols >= 0) & ((rows.cs != 0.0) | (rows.ws != 0.0))
+            T, inv = np.unique(cols[ok], return_inverse=True)
+            t = len(T)
+            loc = np.full(cols.shape, -1, dtype=np.int64)
+            loc[ok] = inv
+            cs = np.where(ok, rows.cs, 0.0)
+            ws = np.where(ok, rows.ws, 0.0)
+            li = np.where(ok, loc, 0)
+            # P[i, j] = Σ_p μ_p ws_p,i cs_p,j over the contact's (A_x, A_y, B_x, B_y)
+            vals = ws[:, :, None] * (rows.mu[:, None, None] * cs[:, None, :])
+            ii = np.broadcast_to(li[:, :, None], vals.shape).ravel()
+            jj = np.broadcast_to(li[:, None, :], vals.shape).ravel()
+            P = np.bincount(ii * t + jj, vals.ravel(), t * t).reshape(t, t)
+            coef = rows.mu * rows.r_l + np.einsum("ij,ij->i", rows.n, rows.r_p)
+            q = np.bincount(li.ravel(), (ws * coef[:, None]).ravel(), t)
+            ns = len(self.S)
+            qs = np.zeros(ns)
+            qs[T] = q
+            y = y + self.Z @ qs                                # Z_T q without copying Z_T
+            GT = self.G[np.ix_(T, T)]
+            Mt = P @ GT
+            Mt[np.diag_indices(t)] += 1.0
+            xs = np.zeros(ns)
+            xs[T] = np.linalg.solve(Mt, P @ y[self.S[T]])
+            dU_all = y - self.Z @ xs
+        else:
+            dU_all = y.copy()
+        self.dU.setArray(dU_all)
+        t1 = time.perf_counter()
+        lam, dup = _Base.recover(self, rows, dU_all) if c else (np.zeros(0), np.zeros((0, 2)))
+        self.timings["factor_solve"] += t1 - t0
+        return self.dU, dU_all, lam, dup
+
+
 def make_system(comm, method: str = "condensed", factor: str = "auto"):
     """``factor`` for the condensed system: "mumps", "petsc" (serial only) or "auto"
     (petsc on one rank, mumps on several).  The nest system (zero λλ block, needs
     pivoting) always uses MUMPS."""
+    if method == "auto":
+        method = "woodbury" if comm.Get_size() == 1 else "condensed"
+    if method == "woodbury":
+        if comm.Get_size() > 1:
+            raise ValueError("the woodbury coupled-system method is serial (use condensed)")
+        return WoodburySystem(comm, factor)
     if method == "condensed":
         return CondensedSystem(comm, factor)
     if method == "nest":

@@ -1,0 +1,248 @@
+"""Coupling integration tests against the real solvers (fsi.sph + fsi.structure through
+fsi.simulation.Simulation / ``python -m fsi.run``), issue 3.
+
+* impact of a fluid block on a clamped plate and on a free plate (gravity off): momentum;
+* water at rest on a clamped–clamped plate: deflection vs Euler–Bernoulli (plane strain);
+* Antoci gate at 4 mm spacing (and a gate one spacing thick): max_penetration = 0;
+* 1 rank vs 2 ranks.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from conftest import CASES, run_fsi
+
+pytest.importorskip("dolfinx")
+from fsi import case as fcase  # noqa: E402
+from fsi.simulation import Simulation  # noqa: E402
+
+IMPACT = """
+[run]
+end_time = 0.006
+dt = 1.2e-5
+output_every = 0.001
+[gravity]
+g = [0.0, 0.0]
+[fluid]
+density = 1000.0
+sound_speed = 20.0
+spacing = 0.001
+smoothing_ratio = 1.3
+viscosity = {{ alpha = 0.1, beta = 0.0 }}
+xsph = 0.05
+[[fluid.block]]
+lower = [0.015, 0.0055]
+upper = [0.025, 0.0115]
+[structure]
+material = "saint_venant_kirchhoff"
+density = 1000.0
+youngs_modulus = 2.0e6
+poisson_ratio = 0.3
+damping_ratio = 0.0
+[structure.geometry]
+lower = [0.0, 0.0]
+upper = [0.04, 0.004]
+cells = [8, 2]
+degree = 2
+clamped = {clamped}
+[coupling]
+layer_depth = 4.0e-4
+"""
+
+
+def _sim(tmp_path, text, name="case"):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    c = fcase.load(str(path), [])
+    out = tmp_path / f"{name}_out"
+    out.mkdir()
+    return Simulation(c, MPI.COMM_WORLD, str(out))
+
+
+def _structure_momentum(S):
+    """∫ρ v dX = Σ over x (y) DOFs of (M v), M the consistent mass (DOFs blocked x, y)."""
+    v = S.M.createVecRight()
+    n = v.getLocalSize()
+    v.setArray(S.v.x.array[:n])
+    mv = S.M.createVecLeft()
+    S.M.mult(v, mv)
+    a = mv.getArray(readonly=True)
+    return np.array([a[0::2].sum(), a[1::2].sum()])
+
+
+def _throw(sim, velocity=(0.2, -1.0)):
+    sim.fluid.v[:, 0], sim.fluid.v[:, 1] = velocity
+
+
+@pytest.mark.parametrize("clamped", ["clamped", "free"])
+def test_block_thrown_at_plate_momentum_balance(tmp_path, clamped):
+    """A 10 × 6 mm block (60 particles at 1 mm) thrown at (0.2, −1) m/s onto a plate
+    0.04 × 0.004 m (8 × 2 Q2, E = 2 MPa), gravity and damping off, no walls.
+
+    Measured (SPH forces are pairwise, so only the contact changes the fluid's momentum):
+    ΔP_f(t) = Σ m_p v_p(t) − Σ m_p v_p(0) over all particles, from the fluid's arrays, and
+    I_s(t) = Σ_steps of the impulse the contact gives the structure (coupler stats, Δt × the
+    contact nodal forces summed over x / y DOFs, including the share a clamped node passes
+    to its support).  Balance: |ΔP_f + I_s| ≤ 1e-10 max|I_s| at every step.
+
+    Free plate (no clamp): the total momentum is conserved.  Newmark (γ = 1/2) integrates
+    the structure's momentum with the trapezoidal rule of the contact force, the fluid gets
+    each step's impulse at once, so P_f + P_s + I_last/2 = P(0) exactly (I_last the last
+    step's impulse); checked to 1e-10 of the block's momentum at every step, and the plate
+    gained momentum.  Both: max_penetration = 0 at every step, and contact happened."""
+    clamp = '["left", "right"]' if clamped == "clamped" else "[]"
+    sim = _sim(tmp_path, IMPACT.format(clamped=clamp))
+    F, S, C = sim.fluid, sim.structure, sim.coupler
+    _throw(sim)
+    m = np.broadcast_to(F.m, (len(F.x),))
+    P0f = (m[:, None] * F.v).sum(0)
+    P0 = P0f + _structure_momentum(S)
+    scale = np.abs(P0).max()
+    I_s = np.zeros(2)
+    worst_bal = worst_tot = 0.0
+    cmax = 0
+    while sim.t < sim.case.run.end_time - 1e-12:
+        sim.step()
+        st = C.stats
+        assert st["max_penetration"] == 0.0
+        imp = np.asarray(st["impulse_structure"])
+        I_s += imp
+        dPf = (m[:, None] * F.v).sum(0) - P0f
+        worst_bal = max(worst_bal, np.abs(dPf + I_s).max())
+        if clamped == "free":
+            Pt = (m[:, None] * F.v).sum(0) + _structure_momentum(S) + 0.5 * imp
+            worst_tot = max(worst_tot, np.abs(Pt - P0).max() / scale)
+        cmax = max(cmax, st["contacts"])
+    assert cmax >= 10 and np.abs(I_s[1]) > 0.05 * scale     # a real impact
+    assert worst_bal <= 1e-10 * np.abs(I_s).max(), worst_bal / np.abs(I_s).max()
+    if clamped == "free":
+        assert worst_tot < 1e-10, worst_tot
+        assert _structure_momentum(S)[1] < -0.05 * scale
+    assert sim.max_penetration == 0.0
+
+
+PLATE = """
+[run]
+end_time = 0.06
+dt = 2.5e-5
+output_every = 0.001
+[gravity]
+g = [0.0, -9.81]
+[fluid]
+density = 1000.0
+sound_speed = 10.0
+spacing = 0.001
+smoothing_ratio = 1.3
+viscosity = { alpha = 0.5, beta = 0.0 }
+xsph = 0.05
+[[fluid.block]]
+lower = [0.0, 0.0]
+upper = [0.04, 0.01]
+[[wall]]
+points = [[0.0, 0.03], [0.0, 0.0]]
+[[wall]]
+points = [[0.04, 0.0], [0.04, 0.03]]
+[structure]
+material = "saint_venant_kirchhoff"
+density = 1000.0
+youngs_modulus = 1.45e8
+poisson_ratio = 0.4
+damping_ratio = 0.9
+[structure.geometry]
+lower = [0.0, -0.001]
+upper = [0.04, 0.0]
+cells = [20, 2]
+degree = 2
+clamped = ["left", "right"]
+[coupling]
+[[probe]]
+name = "mid"
+quantity = "displacement"
+point = [0.02, -0.0005]
+component = "y"
+"""
+
+
+def test_water_on_clamped_plate_deflection(tmp_path):
+    """Water 10 mm deep (1 mm spacing, 400 particles) at rest between two free-slip walls on
+    a plate L = 0.04 m, h = 1 mm (L/h = 40: shear adds ~0.8 % to the bending deflection),
+    clamped at both ends, E = 145 MPa, ν = 0.4, ρ_s = 1000 kg/m³, ζ = 0.9 (Rayleigh).
+    Reference: clamped–clamped Euler–Bernoulli beam under the water's weight plus its own,
+    w = q L⁴ / (384 E' I), q = g (ρ H + ρ_s h), E' = E/(1 − ν²), I = h³/12 (w/h = 0.05:
+    geometrically linear).  Measured: mid-span mid-plane deflection averaged over
+    t ∈ [0.042, 0.06] s, 1.5 periods of the wet first mode (≈ 12 ms; Rayleigh damping acts on
+    the plate's mass only, so the water-loaded mode decays slowly: its remaining swing there,
+    max − min, must be below 5 % of w); the mean within 5 % of w (measured: −2.0 %)."""
+    text = PLATE
+    path = tmp_path / "plate.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    res = run_fsi([path, "--out", out], timeout=300)
+    assert res.returncode == 0, res.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "ok" and s["max_penetration"] == 0.0
+    d = np.loadtxt(out / "probes.csv", delimiter=",", skiprows=1)
+    late = d[d[:, 0] >= 0.042 - 1e-9, 1]
+    c = fcase.load(str(path), [])
+    st = c.structure
+    L = st.geometry.upper[0] - st.geometry.lower[0]
+    h = st.geometry.upper[1] - st.geometry.lower[1]
+    H = c.fluid.blocks[0].upper[1] - c.fluid.blocks[0].lower[1]
+    g = 9.81
+    q = g * (c.fluid.density * H + st.density * h)
+    E1 = st.youngs_modulus / (1.0 - st.poisson_ratio ** 2)
+    w = q * L ** 4 / (384.0 * E1 * h ** 3 / 12.0)
+    assert np.ptp(late) < 0.05 * w, np.ptp(late) / w
+    err = abs(-late.mean() - w) / w
+    assert err < 0.05, (late.mean(), w, err)
+
+
+def _antoci(tmp_path, name, extra, nprocs=1):
+    out = tmp_path / name
+    sets = ["fluid.spacing=0.004", "structure.geometry.cells=[2,15]", "run.dt=2e-5",
+            "run.output_every=0.002"] + extra
+    args = [CASES / "antoci_gate_gap.toml", "--out", out]
+    for s_ in sets:
+        args += ["--set", s_]
+    res = run_fsi(args, nprocs=nprocs, timeout=600)
+    assert res.returncode == 0, res.stderr
+    return out, json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("gate", ["5mm", "one_spacing"])
+def test_antoci_coarse_no_penetration(tmp_path, gate):
+    """Antoci gate (2 mm gap) at 4 mm spacing to t = 0.12 s (the gate bends ~40 mm), and
+    the same with a gate one particle spacing (4 mm) thick: no particle ever inside the
+    true deformed surface (max_penetration = 0, checked after every step), the run
+    finishes, and the gate did bend (tip x > 20 mm)."""
+    extra = ["run.end_time=0.12"]
+    if gate == "one_spacing":
+        extra += ["structure.geometry.upper=[0.104, 0.081]", "structure.geometry.cells=[1,15]"]
+    out, s = _antoci(tmp_path, gate, extra)
+    assert s["status"] == "ok", s.get("error")
+    assert s["max_penetration"] == 0.0
+    d = np.loadtxt(out / "probes.csv", delimiter=",", skiprows=1)
+    assert d[:, 1].max() > 0.02
+
+
+def test_antoci_one_rank_vs_two(tmp_path):
+    """The Antoci gate at 4 mm to t = 0.03 s on 1 rank (Woodbury system) and 2 ranks
+    (condensed system, MUMPS; particles of both ranks touch the gate): tip x and y agree
+    within 1e-3 of the tip x excursion (round-off in the SPH sums and the Newton
+    tolerance of 1e-8 grow through the contact; measured differences are reported by the
+    assertion), max_penetration = 0 on both."""
+    o1, s1 = _antoci(tmp_path, "one", ["run.end_time=0.03"], 1)
+    o2, s2 = _antoci(tmp_path, "two", ["run.end_time=0.03"], 2)
+    assert s2["ranks"] == 2 and s1["status"] == s2["status"] == "ok"
+    assert s1["max_penetration"] == 0.0 and s2["max_penetration"] == 0.0
+    d1 = np.loadtxt(o1 / "probes.csv", delimiter=",", skiprows=1)
+    d2 = np.loadtxt(o2 / "probes.csv", delimiter=",", skiprows=1)
+    assert d1.shape == d2.shape
+    scale = np.abs(d1[:, 1]).max()
+    assert scale > 2e-3
+    diff = np.abs(d1[:, 1:3] - d2[:, 1:3]).max()
+    assert diff < 1e-3 * scale, diff / scale

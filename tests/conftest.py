@@ -35,3 +35,6 @@ def fsi_run():
 
 def pytest_report_header(config):
     return [f"fsi repo: {REPO}", f"reference data: {REFERENCE} (exists: {REFERENCE.is_dir()})"]
+
+# helper scripts run under mpirun by the tests themselves, not test modules
+collect_ignore_glob = ["*_script.py"]

@@ -98,7 +98,7 @@ def test_layer_depth_default_and_warning():
 
 
 # ---------------------------------------------------------------- momentum and penetration
-@pytest.mark.parametrize("method", ["condensed", "nest"])
+@pytest.mark.parametrize("method", ["condensed", "nest", "woodbury"])
 def test_block_thrown_at_free_plate_conserves_momentum(method):
     """Gravity off; a 20×8 block at (0.3, −1) m/s hits a free rigid plate (implicit Euler:
     momentum change = Δt × end-of-step force).  Total momentum conserved every step to
@@ -252,6 +252,20 @@ def test_nest_and_condensed_agree_and_newton_converges():
     assert max(it1) >= 2 and max(it1) <= 8, it1          # nonlinear: more than one iteration
     lam, act = C1.last_contact["lam"], C1.last_contact["active"]
     assert np.all(lam[act] > 0)
+
+
+def test_woodbury_agrees_with_condensed():
+    """The serial Woodbury system (K factorised once, kept across steps; modified Newton on
+    the nonlinear membrane, contact springs exact) converges to the state of the condensed
+    full-Newton solve: 1e-7 relative (both stop at the Newton tolerance 1e-8 of the force
+    scale), and it did refresh its tangent when the contraction slowed or not at all."""
+    S1, F1, C1, it1 = _run_membrane("condensed", k3=2e18)
+    S2, F2, C2, it2 = _run_membrane("woodbury", k3=2e18)
+    scale = np.abs(S1.u).max()
+    assert C2.max_contacts > 10 and scale > 1e-6
+    np.testing.assert_allclose(S2.u, S1.u, atol=1e-7 * scale)
+    np.testing.assert_allclose(F2.x, F1.x, atol=1e-7 * scale)
+    assert max(it2) <= 25 and C2.system.refreshes >= 1
 
 
 def test_linear_structure_needs_one_newton_iteration():

@@ -43,7 +43,7 @@ from mpi4py import MPI
 from fsi.coupling import ssosd, update
 from fsi.coupling.contact import detect
 from fsi.coupling.surface import build_bins, sample_points, wetted
-from fsi.coupling.system import Rows, WoodburySystem, make_system
+from fsi.coupling.system import Rows, WoodburySystem, make_system, recover
 
 
 class Coupler:
@@ -75,6 +75,8 @@ class Coupler:
         self._prev_points = None
         self._rhs_only = None
         self._refresh_next = False
+        self._waste = 0.0
+        self._refresh_cost = 0.0
         self._steps = 0
         self._contacts_total = 0
         self.stats = {"momentum_imbalance": 0.0, "max_penetration": 0.0, "contacts": 0,
@@ -161,7 +163,7 @@ class Coupler:
 
         # ---------------- Newton with the contact inside
         uacc = np.zeros((C, 2))            # particle relocation so far this step
-        Uacc = None                        # structure increment so far (gathered)
+        UaccD = np.zeros((C, 4))           # structure increment so far at the contacts' DOFs
         lam = np.zeros(C)
         active = np.ones(C, dtype=bool)
         ws = cs
@@ -169,17 +171,18 @@ class Coupler:
         newton = as_total = 0
         r0 = du0 = du = 0.0
         wood = isinstance(self.system, WoodburySystem)
+        ts_newton = time.perf_counter()
         rn_prev = math.inf
+        if wood and self.system.lu is not None:
+            self.system.new_step(dofs)
         for it in range(self.newton_maxit + 1):
             if wood:
                 need = self.system.lu is None or self.system.dt != dt or self._refresh_next
                 K, r = self._assemble(need)
                 if need:
-                    self._refresh(K, surf, dt)
+                    self._refresh(K, surf, dt, dofs)
             else:
                 K, r = self._struct(S.assemble)
-            if Uacc is None:
-                Uacc = np.zeros(r.getSize())
             # structural residual including the contact forces of the current λ
             fc = self._contact_force_vec(r, dofs, ws, lam)
             fcn = fc.norm()
@@ -194,9 +197,7 @@ class Coupler:
             if wood and it >= 1 and rn > 0.1 * rn_prev and rn > 1e-6 * max(r0, fcn) and not need:
                 # the frozen tangent no longer contracts well: refresh it at this iterate
                 K, r = self._assemble(True)
-                self._refresh(K, surf, dt)
-            if wood and it >= 3 and rn > 1e-6 * max(r0, fcn):
-                self._refresh_next = True        # a slow step: fresh tangent for the next one
+                self._refresh(K, surf, dt, dofs)
             rn_prev = rn
             ts = time.perf_counter()
             if wood:
@@ -206,20 +207,25 @@ class Coupler:
                 if self.friction > 0.0:
                     w_dir = n - (mu_f * sgn)[:, None] * tt
                     ws = np.column_stack(((1 - xi)[:, None] * w_dir, xi[:, None] * w_dir)) * free
-                UC = np.einsum("ij,ij->i", cs, Uacc[dofs])
+                UC = np.einsum("ij,ij->i", cs, UaccD)
                 r_p = -mu[:, None] * uacc
                 r_l = -tgt + np.einsum("ij,ij->i", n, uacc) - UC
                 act = np.flatnonzero(active)
                 nloc_act = int(np.count_nonzero(active[off:off + k]))
                 off_act = int(np.count_nonzero(active[:off]))
                 rows = Rows(dofs, cs, ws, n, w_dir, mu, r_p, r_l).subset(act, off_act, nloc_act)
-                dU, dU_all, lam_a, dup_a = self.system.solve(K, r, rows)
+                if wood:
+                    dUd = self.system.solve(K, r, rows, key=None if self.friction > 0.0 else active.tobytes())
+                    lam_a, dup_a = recover(rows, dUd[act])
+                else:
+                    dU, dU_all, lam_a, dup_a = self.system.solve(K, r, rows)
+                    dUd = dU_all[dofs]
                 lam_new = np.zeros(C)
                 lam_new[act] = lam_a
                 dup = -uacc.copy()                     # released: total relocation back to 0
                 dup[act] = dup_a
                 # gaps of released contacts after this solve
-                gap = np.einsum("ij,ij->i", n, uacc + dup) - np.einsum("ij,ij->i", cs, Uacc[dofs] + dU_all[dofs])
+                gap = np.einsum("ij,ij->i", n, uacc + dup) - np.einsum("ij,ij->i", cs, UaccD + dUd)
                 release = active & (lam_new < 0.0)
                 engage = (~active) & (gap < tgt - 1e-9 * d)
                 lam_change = False
@@ -235,15 +241,24 @@ class Coupler:
                     self.stats["active_set_unconverged"] = self.stats.get("active_set_unconverged", 0) + 1
                     break
                 active = (active & ~release) | engage
+            if wood:
+                dU, dU_all = self.system.expand()
             T["solve"] += time.perf_counter() - ts
             self._struct(S.apply_increment, dU)
-            Uacc += dU_all
+            UaccD += dUd
             uacc += dup
             newton += 1
             du = float(np.abs(dU_all).max()) if len(dU_all) else 0.0
             if it == 0:
                 du0 = du
         tu = time.perf_counter()
+        if wood and newton > 2:
+            # refresh policy ("ski rental"): the aged tangent costs Newton iterations beyond
+            # the first; once their accumulated time exceeds what the last refresh cost, refresh
+            # for the next step.  Total overhead ≤ 2 × the best fixed refresh interval.
+            self._waste += (newton - 2) * (tu - ts_newton) / (newton + 1)
+            if self._waste > self._refresh_cost:
+                self._refresh_next = True
         self._struct(S.end_step)
 
         # ---------------- update of the local particles
@@ -282,8 +297,8 @@ class Coupler:
         n_act = int(np.count_nonzero(active))
         self._steps += 1
         self._contacts_total += n_act
-        gap = np.einsum("ij,ij->i", n, uacc) - np.einsum("ij,ij->i", cs, Uacc[dofs]) if C else np.zeros(0)
-        self.last = {"lam": lam, "gap": gap, "active": active, "uacc": uacc, "Uacc": Uacc, "v0": v0,
+        gap = np.einsum("ij,ij->i", n, uacc) - np.einsum("ij,ij->i", cs, UaccD) if C else np.zeros(0)
+        self.last = {"lam": lam, "gap": gap, "active": active, "uacc": uacc, "UaccD": UaccD, "v0": v0,
                      "idx": con.idx, "offset": off, "phi": con.phi, "target": tgt}
         self.stats.update(momentum_imbalance=imbalance, max_penetration=pen, contacts=n_act,
                           newton_iterations=newton, active_set_iterations=as_total,
@@ -304,14 +319,17 @@ class Coupler:
             return self._struct(self.S.assemble, matrix)
         return self._struct(self.S.assemble)
 
-    def _refresh(self, K, surf, dt):
+    def _refresh(self, K, surf, dt, dofs):
         """New factorisation of K (and Z) for the Woodbury system."""
         t = time.perf_counter()
         fixed = getattr(surf, "fixed", None)
-        dofs = surf.dofs if fixed is None else surf.dofs[~np.asarray(fixed, dtype=bool)]
-        self.system.refresh(K, dofs)
+        sdofs = surf.dofs if fixed is None else surf.dofs[~np.asarray(fixed, dtype=bool)]
+        self.system.refresh(K, sdofs)
         self.system.dt = dt
+        self.system.new_step(dofs)
         self._refresh_next = False
+        self._waste = 0.0
+        self._refresh_cost = time.perf_counter() - t
         self.stats["timings"]["solve"] += time.perf_counter() - t
 
     def _contact_force_vec(self, r, dofs, ws, lam):

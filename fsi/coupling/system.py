@@ -82,6 +82,15 @@ class Rows:
                     self.mu[keep], self.r_p[keep], self.r_l[keep], offset, count)
 
 
+def recover(rows: Rows, dUd: np.ndarray):
+    """λ and δu_p of the active ``rows`` from δU at their DOFs ``dUd`` (c,4):
+    λ_p = μ_p (Cs_p δU − r_l,p) − n·r_p,p,  δu_p = (r_p,p + λ_p w_p)/μ_p."""
+    cdu = np.einsum("ij,ij->i", rows.cs, dUd)
+    lam = rows.mu * (cdu - rows.r_l) - np.einsum("ij,ij->i", rows.n, rows.r_p)
+    dup = (rows.r_p + lam[:, None] * rows.w) / rows.mu[:, None]
+    return lam, dup
+
+
 def _mumps_ksp(comm, A, package: str = "mumps") -> PETSc.KSP:
     ksp = PETSc.KSP().create(comm)
     ksp.setType("preonly")
@@ -120,10 +129,7 @@ class _Base:
 
     def recover(self, rows: Rows, dU_all: np.ndarray):
         """λ and δu_p from δU (exact for both backends: same equations)."""
-        cdu = np.einsum("ij,ij->i", rows.cs, dU_all[rows.dofs])
-        lam = rows.mu * (cdu - rows.r_l) - np.einsum("ij,ij->i", rows.n, rows.r_p)
-        dup = (rows.r_p + lam[:, None] * rows.w) / rows.mu[:, None]
-        return lam, dup
+        return recover(rows, dU_all[rows.dofs])
 
 
 class CondensedSystem(_Base):
@@ -258,19 +264,23 @@ class WoodburySystem:
     factorisation of K alone that is kept across Newton iterations and time steps, the
     contact springs entering by the Sherman–Morrison–Woodbury identity on the wetted DOFs.
 
-    The contact adds E P E^T to K, with E the columns of the t structure DOFs touched by
-    active contacts and P = W_T^T diag(μ) C_T (t × t).  With Z = K^{-1} E_S for all the
-    wetted DOFs S (computed once per factorisation of K) and G = E_S^T Z:
+    The contact adds W^T D C to K (rows C_p = Cs_p, W_p = Ws_p, D = diag(μ)); they touch
+    only the t wetted DOFs T of the active contacts.  With Z = K^{-1} E_S for all wetted
+    DOFs S (computed once per factorisation of K), G = E_S^T Z (the surface compliance) and
+    y = K^{-1} r + Z_T q, q = W_T^T (μ r_l + n·r_p) (the contact part of the RHS):
 
-        (K + E P E^T)^{-1} (r + E q) = y − Z_T (I + P G_TT)^{-1} P y_T,
-        y = K^{-1} r + Z_T q,      q = W_T^T (μ r_l + n·r_p)
+        δU = y − Z_T x,   x = (I + P G_TT)^{-1} P y_T        (t-form, P = W_T^T D C_T)
+                          x = W_T^T (D^{-1} + C_T G_TT W_T^T)^{-1} C_T y_T   (c-form)
 
-    exact for the K that was factorised (one back-substitution per Newton iteration, a
-    t × t dense solve per active-set pass, no sparse factorisation per step).  The coupler
-    refreshes K (``refresh``) when the step size changes or Newton's residual contracts by
-    less than 0.1 per iteration; between refreshes the structure's part of Newton is a
-    modified Newton (the contact part is always exact).  Converged results agree with the
-    full Newton to the Newton tolerance.  SuperLU (scipy) factorises K (≈1100 DOFs).
+    whichever of t, c (number of active contacts) is smaller; the small dense matrix is
+    factorised once per active set of the step and reused by the Newton iterations.  Per
+    active-set pass only the values of δU at the contacts' DOFs are formed
+    (E_D^T δU = y_D − Z_D,T x, Z_D gathered once per step); the full δU (one N × s product)
+    once per Newton iteration (``expand``).  Exact for the K that was factorised (checked
+    against CondensedSystem in the tests).  The coupler refreshes K (``refresh``) when the
+    step size changes or Newton's residual contracts by less than 0.1 per iteration; between
+    refreshes the structure's part of Newton is a modified Newton (the contact part is
+    always exact), converged to the same tolerance.  SuperLU (scipy) factorises K.
     """
 
     def __init__(self, comm, factor: str = "auto"):
@@ -279,7 +289,9 @@ class WoodburySystem:
         self.refreshes = 0
         self.lu = None
         self.dt = None
-        self._y = None
+        self._yr = None
+        self._small = {}
+        self._Zd = None
 
     def refresh(self, K, surface_dofs: np.ndarray):
         """Factorise K (a sequential AIJ) and compute Z = K^{-1} E_S for the wetted DOFs."""
@@ -296,59 +308,115 @@ class WoodburySystem:
         self.col[S] = np.arange(len(S))
         E = np.zeros((n, len(S)))
         E[S, np.arange(len(S))] = 1.0
-        self.Z = np.asfortranarray(self.lu.solve(E))          # (N, s)
+        self.Z = np.ascontiguousarray(self.lu.solve(E))        # (N, s)
         self.G = np.ascontiguousarray(self.Z[S, :])            # (s, s)
         if not hasattr(self, "dU"):
             self.dU = K.createVecRight()
         self.refreshes += 1
+        self._small = {}
+        self._Zd = None
         self.timings["refresh"] += time.perf_counter() - t0
+
+    def new_step(self, dofs_all: np.ndarray):
+        """Contacts of a new step (their DOFs, (C,4)): drop the cached small factors."""
+        self._small = {}
+        self._dofs_all = dofs_all
+        self._Zd = self.Z[dofs_all.ravel(), :] if len(dofs_all) else np.zeros((0, len(self.S)))
 
     def set_rhs(self, r):
         """y_r = K^{-1} r for this Newton iteration (reused by every active-set pass)."""
         t0 = time.perf_counter()
-        self._yr = self.lu.solve(np.asarray(r.getArray(readonly=True), dtype=np.float64))
+        self._r = np.array(r.getArray(readonly=True), dtype=np.float64)
+        self._yr = self.lu.solve(self._r)
+        self._corr = None
         self.timings["factor_solve"] += time.perf_counter() - t0
 
-    def solve(self, K, r, rows: Rows):
-        """Same result as ``CondensedSystem.solve`` for the factorised K (see class doc);
-        ``set_rhs(r)`` must have been called for this r."""
+    def _factor_small(self, rows: Rows):
+        import scipy.linalg as sla
+        cols = self.col[rows.dofs]                             # (c,4), −1 on DOFs not in S
+        ok = (cols >= 0) & ((rows.cs != 0.0) | (rows.ws != 0.0))
+        T, inv = np.unique(cols[ok], return_inverse=True)
+        t = len(T)
+        li = np.zeros(cols.shape, dtype=np.int64)
+        li[ok] = inv
+        cs = np.where(ok, rows.cs, 0.0)
+        ws = np.where(ok, rows.ws, 0.0)
+        c = len(rows)
+        f = {"T": T, "t": t, "li": li, "cs": cs, "ws": ws}
+        if t == 0:
+            return f
+        GTT = self.G[np.ix_(T, T)]
+        f["GTT"] = GTT
+        f["ZdT"] = np.ascontiguousarray(self._Zd[:, T])
+        f["ST"] = self.S[T]
+        if c < t:                                              # c-form
+            G4 = GTT[li[:, :, None, None], li[None, None, :, :]]          # (c,4,c,4)
+            cap = np.einsum("pk,pkql,ql->pq", cs, G4, ws)
+            cap[np.diag_indices(c)] += 1.0 / rows.mu
+            f["form"] = "c"
+        else:                                                  # t-form: I + P G_TT
+            gp = np.einsum("pk,pkj->pj", cs, GTT[li])                     # (c,t): C_p G
+            wm = ws * rows.mu[:, None]
+            idx = (li[:, :, None] * t + np.arange(t)[None, None, :]).ravel()
+            cap = np.bincount(idx, (wm[:, :, None] * gp[:, None, :]).ravel(), t * t).reshape(t, t)
+            cap[np.diag_indices(t)] += 1.0
+            f["form"] = "t"
+        f["lu"] = sla.lu_factor(cap, check_finite=False)
+        return f
+
+    def solve(self, K, r, rows: Rows, key=None):
+        """δU at the DOFs of all the step's contacts (``new_step``), (C,4), for
+        the factorised K and the active ``rows`` (see class doc); ``set_rhs(r)`` first.
+        ``key`` identifies the active set (cached small factor).  Returns δU at the
+        contacts' DOFs (C,4); λ, δu_p follow from ``recover``; ``expand`` gives the full δU."""
+        import scipy.linalg as sla
         t0 = time.perf_counter()
         c = len(rows)
-        y = self._yr
-        if c:
-            cols = self.col[rows.dofs]                         # (c,4), −1 on DOFs not in S
-            ok = (cols >= 0) & ((rows.cs != 0.0) | (rows.ws != 0.0))
-            T, inv = np.unique(cols[ok], return_inverse=True)
-            t = len(T)
-            loc = np.full(cols.shape, -1, dtype=np.int64)
-            loc[ok] = inv
-            cs = np.where(ok, rows.cs, 0.0)
-            ws = np.where(ok, rows.ws, 0.0)
-            li = np.where(ok, loc, 0)
-            # P[i, j] = Σ_p μ_p ws_p,i cs_p,j over the contact's (A_x, A_y, B_x, B_y)
-            vals = ws[:, :, None] * (rows.mu[:, None, None] * cs[:, None, :])
-            ii = np.broadcast_to(li[:, :, None], vals.shape).ravel()
-            jj = np.broadcast_to(li[:, None, :], vals.shape).ravel()
-            P = np.bincount(ii * t + jj, vals.ravel(), t * t).reshape(t, t)
+        f = self._small.get(key) if key is not None else None
+        if f is None:
+            f = self._factor_small(rows) if c else {"t": 0}
+            if key is not None:
+                self._small[key] = f
+        yr = self._yr
+        if c and f["t"]:
+            T, li, cs, ws = f["T"], f["li"], f["cs"], f["ws"]
+            t = f["t"]
             coef = rows.mu * rows.r_l + np.einsum("ij,ij->i", rows.n, rows.r_p)
             q = np.bincount(li.ravel(), (ws * coef[:, None]).ravel(), t)
-            ns = len(self.S)
-            qs = np.zeros(ns)
-            qs[T] = q
-            y = y + self.Z @ qs                                # Z_T q without copying Z_T
-            GT = self.G[np.ix_(T, T)]
-            Mt = P @ GT
-            Mt[np.diag_indices(t)] += 1.0
-            xs = np.zeros(ns)
-            xs[T] = np.linalg.solve(Mt, P @ y[self.S[T]])
-            dU_all = y - self.Z @ xs
+            yT = yr[f["ST"]] + f["GTT"] @ q
+            cy = np.einsum("pk,pk->p", cs, yT[li])                        # C_T y_T
+            if f["form"] == "c":
+                z = sla.lu_solve(f["lu"], cy, check_finite=False)
+                x = np.bincount(li.ravel(), (ws * z[:, None]).ravel(), t)
+            else:
+                Py = np.bincount(li.ravel(), (ws * (rows.mu * cy)[:, None]).ravel(), t)
+                x = sla.lu_solve(f["lu"], Py, check_finite=False)
+            zT = q - x
+            self._corr = (f["ST"], zT)
         else:
-            dU_all = y.copy()
+            self._corr = None
+        D = self._dofs_all
+        if not len(D):
+            dUd = np.zeros((0, 4))
+        elif self._corr is not None:
+            dUd = (yr[D.ravel()] + f["ZdT"] @ zT).reshape(D.shape)
+        else:
+            dUd = yr[D.ravel()].reshape(D.shape)
+        self.timings["factor_solve"] += time.perf_counter() - t0
+        return dUd
+
+    def expand(self):
+        """Full δU of the last solve, y_r + Z_T z_T = K^{-1}(r + E_T z_T) (Vec, ndarray)."""
+        t0 = time.perf_counter()
+        if self._corr is None:
+            dU_all = self._yr
+        else:                                  # K^{-1}(r + E_T z_T): one back-substitution
+            b = self._r.copy()
+            np.add.at(b, self._corr[0], self._corr[1])
+            dU_all = self.lu.solve(b)
         self.dU.setArray(dU_all)
-        t1 = time.perf_counter()
-        lam, dup = _Base.recover(self, rows, dU_all) if c else (np.zeros(0), np.zeros((0, 2)))
-        self.timings["factor_solve"] += t1 - t0
-        return self.dU, dU_all, lam, dup
+        self.timings["factor_solve"] += time.perf_counter() - t0
+        return self.dU, dU_all
 
 
 def make_system(comm, method: str = "condensed", factor: str = "auto"):

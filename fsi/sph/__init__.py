@@ -12,12 +12,15 @@ the workqueue layer, measured side by side; it must be chosen before the first p
 """
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 from pathlib import Path
 
 
 def _drop_stale_numba_cache() -> None:
+    """Under an exclusive file lock, so that MPI ranks importing at the same moment do not
+    delete cache files another rank is loading (the second rank finds the stamp current)."""
     here = Path(__file__).resolve().parent
     try:
         digest = hashlib.sha1(b"".join(p.read_bytes() for p in sorted(here.glob("*.py")))).hexdigest()
@@ -26,9 +29,15 @@ def _drop_stale_numba_cache() -> None:
         if stamp.is_file() and stamp.read_text().strip() == digest:
             return
         cache.mkdir(exist_ok=True)
-        for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
-            f.unlink(missing_ok=True)
-        stamp.write_text(digest)
+        with open(cache / "numba_sources.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if stamp.is_file() and stamp.read_text().strip() == digest:
+                return
+            for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+                f.unlink(missing_ok=True)
+            tmp = stamp.with_suffix(".tmp")
+            tmp.write_text(digest)
+            os.replace(tmp, stamp)
     except OSError:          # read-only install: numba falls back to its own rules
         pass
 

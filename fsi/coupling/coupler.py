@@ -184,11 +184,7 @@ class Coupler:
             else:
                 K, r = self._struct(S.assemble)
             # structural residual including the contact forces of the current λ
-            fc = self._contact_force_vec(r, dofs, ws, lam)
-            fcn = fc.norm()
-            fc.aypx(-1.0, r)
-            rn = fc.norm()
-            fc.destroy()
+            fcn, rn = self._residual_norms(r, dofs, ws, lam)
             if it == 0:
                 r0 = rn
             elif (rn <= self.newton_rtol * max(r0, fcn) or du <= 1e-12 * du0
@@ -331,6 +327,20 @@ class Coupler:
         self._waste = 0.0
         self._refresh_cost = time.perf_counter() - t
         self.stats["timings"]["solve"] += time.perf_counter() - t
+
+    def _residual_norms(self, r, dofs, ws, lam):
+        """(‖Ws^T λ‖, ‖r − Ws^T λ‖) over all ranks (numpy on the owned part of r)."""
+        lo, hi = r.getOwnershipRange()
+        ra = r.getArray(readonly=True)
+        if len(lam) and np.any(lam != 0.0):
+            own = (dofs >= lo) & (dofs < hi)
+            fc = np.bincount(dofs[own] - lo, (ws * lam[:, None])[own], hi - lo)
+        else:
+            fc = np.zeros(hi - lo)
+        sq = np.array([fc @ fc, (ra - fc) @ (ra - fc)])
+        if self.comm.Get_size() > 1:
+            sq = self.comm.allreduce(sq, op=MPI.SUM)
+        return math.sqrt(sq[0]), math.sqrt(sq[1])
 
     def _contact_force_vec(self, r, dofs, ws, lam):
         """Vector (layout of r) of Ws^T λ: what the contact adds to the structure's

@@ -14,13 +14,14 @@ add what detection needs:
   CSR form (``bin_start``, ``bin_items``), so that a particle looks only at the segments of
   its own bin.
 
-Everything here is vectorised numpy; the arrays are rebuilt every step (a few hundred
-segments: tens of microseconds).
+The arrays are rebuilt every step by small numba loops (a few hundred segments: a few
+microseconds).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 
@@ -35,23 +36,35 @@ class Wetted:
     vertex_normals: np.ndarray  # (n,2) pseudo-normals (zero for points on no segment)
 
 
+@numba.njit(cache=True)
+def _geometry(pts, seg, t, nrm, ln, vn):
+    for e in range(seg.shape[0]):
+        a, b = seg[e, 0], seg[e, 1]
+        dx, dy = pts[b, 0] - pts[a, 0], pts[b, 1] - pts[a, 1]
+        le = np.sqrt(dx * dx + dy * dy)
+        ln[e] = le
+        if le <= 0.0:
+            continue
+        t[e, 0], t[e, 1] = dx / le, dy / le
+        nrm[e, 0], nrm[e, 1] = dy / le, -dx / le
+        vn[a, 0] += nrm[e, 0]; vn[a, 1] += nrm[e, 1]
+        vn[b, 0] += nrm[e, 0]; vn[b, 1] += nrm[e, 1]
+    for i in range(vn.shape[0]):
+        vl = np.sqrt(vn[i, 0] ** 2 + vn[i, 1] ** 2)
+        if vl > 1e-12:
+            vn[i, 0] /= vl; vn[i, 1] /= vl
+
+
 def wetted(surface) -> Wetted:
-    """Segment geometry of a ``Surface`` (deformed configuration)."""
+    """Segment geometry of a ``Surface`` (deformed configuration); numba loop."""
     pts = np.ascontiguousarray(surface.points, dtype=np.float64)
     seg = np.ascontiguousarray(surface.segments, dtype=np.int64)
     dofs = np.ascontiguousarray(surface.dofs, dtype=np.int64)
-    d = pts[seg[:, 1]] - pts[seg[:, 0]]
-    ln = np.sqrt(np.einsum("ij,ij->i", d, d))
+    m, n = len(seg), len(pts)
+    t, nrm, ln, vn = np.empty((m, 2)), np.empty((m, 2)), np.empty(m), np.zeros((n, 2))
+    _geometry(pts, seg, t, nrm, ln, vn)
     if np.any(ln <= 0.0):
         raise ValueError("wetted surface has a segment of zero length")
-    t = d / ln[:, None]
-    nrm = np.column_stack((t[:, 1], -t[:, 0]))
-    n = len(pts)
-    vn = np.column_stack([np.bincount(seg[:, 0], nrm[:, c], n) + np.bincount(seg[:, 1], nrm[:, c], n)
-                          for c in (0, 1)])
-    vl = np.sqrt(np.einsum("ij,ij->i", vn, vn))
-    ok = vl > 1e-12
-    vn[ok] /= vl[ok, None]
     return Wetted(pts, seg, dofs, t, nrm, ln, vn)
 
 
@@ -68,10 +81,51 @@ class SegmentBins:
     bin_items: np.ndarray     # segment indices
 
 
+@numba.njit(cache=True)
+def _bins_kernel(pts, seg, radius, size, ox, oy, nx, ny):
+    m = seg.shape[0]
+    cnt = np.zeros(nx * ny + 1, np.int64)
+    box = np.empty((m, 4), np.int64)
+    for e in range(m):
+        a, b = seg[e, 0], seg[e, 1]
+        i0 = int((min(pts[a, 0], pts[b, 0]) - radius - ox) / size)
+        j0 = int((min(pts[a, 1], pts[b, 1]) - radius - oy) / size)
+        i1 = min(int((max(pts[a, 0], pts[b, 0]) + radius - ox) / size), nx - 1)
+        j1 = min(int((max(pts[a, 1], pts[b, 1]) + radius - oy) / size), ny - 1)
+        i0, j0 = max(i0, 0), max(j0, 0)
+        box[e, 0], box[e, 1], box[e, 2], box[e, 3] = i0, j0, i1, j1
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                cnt[j * nx + i + 1] += 1
+    for c in range(nx * ny):
+        cnt[c + 1] += cnt[c]
+    fill = cnt[:-1].copy()
+    items = np.empty(cnt[-1], np.int64)
+    for e in range(m):                      # segments in increasing order within each bin
+        for j in range(box[e, 1], box[e, 3] + 1):
+            for i in range(box[e, 0], box[e, 2] + 1):
+                c = j * nx + i
+                items[fill[c]] = e
+                fill[c] += 1
+    return cnt, items
+
+
 def build_bins(w: Wetted, radius: float, size: float | None = None) -> SegmentBins:
     """Bins of edge ``size`` (default: max(mean segment length, radius)) over the inflated
-    bounding box of the surface; vectorised insertion (np.repeat over each segment's bin
-    rectangle)."""
+    bounding box of the surface (numba: count, prefix sum, fill)."""
+    if size is None:
+        size = max(float(w.lengths.mean()), radius)
+    lo = w.points.min(axis=0) - radius
+    hi = w.points.max(axis=0) + radius
+    nx = max(1, int(np.ceil((hi[0] - lo[0]) / size)))
+    ny = max(1, int(np.ceil((hi[1] - lo[1]) / size)))
+    start, items = _bins_kernel(w.points, w.segments, float(radius), float(size), float(lo[0]),
+                                float(lo[1]), nx, ny)
+    return SegmentBins(lo.astype(np.float64), float(size), nx, ny, start, items)
+
+
+def build_bins_numpy(w: Wetted, radius: float, size: float | None = None) -> SegmentBins:
+    """Vectorised numpy version of :func:`build_bins` (reference for the tests)."""
     a, b = w.points[w.segments[:, 0]], w.points[w.segments[:, 1]]
     lo = np.minimum(a, b) - radius
     hi = np.maximum(a, b) + radius

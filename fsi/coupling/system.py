@@ -350,8 +350,8 @@ class WoodburySystem:
         f["ZdT"] = np.ascontiguousarray(self._Zd[:, T])
         f["ST"] = self.S[T]
         if c < t:                                              # c-form
-            G4 = GTT[li[:, :, None, None], li[None, None, :, :]]          # (c,4,c,4)
-            cap = np.einsum("pk,pkql,ql->pq", cs, G4, ws)
+            A = np.einsum("pk,pkj->pj", cs, GTT[li])                       # (c,t): C_p G
+            cap = np.einsum("pqk,qk->pq", A[:, li], ws)                     # C G W^T
             cap[np.diag_indices(c)] += 1.0 / rows.mu
             f["form"] = "c"
         else:                                                  # t-form: I + P G_TT

@@ -18,7 +18,11 @@ contains the contact impulse, and a leap-frog that starts the next step with a h
 from the stored acceleration would apply a part of it a second time (momentum error).
 
 Pressure and density: Eq. 22 (ssosd.taylor_correct) with δ = Δu_p and the SPH gradient
-before the move.
+before the move.  When the fluid exposes its Tait constants (``c0``, ``rho0``, ``gamma``)
+only ∇ρ is evaluated and the pressure takes the same first-order correction through the
+equation of state, δ·∇p = P'(ρ) δ·∇ρ with P'(ρ) = c0² (ρ/ρ0)^(γ−1) (a barotropic fluid:
+∇p = P'(ρ)∇ρ), which keeps the corrected (ρ, p) on the Tait curve to first order and
+costs one SPH gradient instead of two; otherwise ∇p is evaluated too.
 """
 from __future__ import annotations
 
@@ -37,9 +41,14 @@ def relocate(F, idx: np.ndarray, dup: np.ndarray, dt: float, taylor: bool = True
     idx, dup = idx[moved], dup[moved]
     if len(idx) == 0:
         return np.zeros(2)
+    eos = all(hasattr(F, a) for a in ("c0", "rho0", "gamma"))
     if taylor:
-        gp = np.asarray(F.gradient(idx, "p"))
         gr = np.asarray(F.gradient(idx, "rho"))
+        if eos:
+            dpdrho = F.c0 ** 2 * (F.rho[idx] / F.rho0) ** (F.gamma - 1.0)
+            gp = dpdrho[:, None] * gr
+        else:
+            gp = np.asarray(F.gradient(idx, "p"))
     v_before = F.v[idx].copy()
     F.x[idx] += dup
     F.v[idx] += (2.0 / dt) * dup

@@ -69,6 +69,21 @@ def test_signed_distance_matches_brute_force(shape):
 
 
 # ---------------------------------------------------------------- Eq. 15 and Eq. 21
+def test_bins_numba_equal_numpy():
+    """The numba bin builder lists the same segments per bin, in the same order, as the
+    vectorised numpy reference, for two radii on a closed L-shaped polygon."""
+    from fsi.coupling.surface import build_bins, build_bins_numpy, wetted
+    pts = np.array([[0, 0], [0.01, 0], [0.01, 0.003], [0.004, 0.003], [0.004, 0.02], [0, 0.02]], float)
+    seg = np.array([(i, (i + 1) % 6) for i in range(6)])
+    from test_coupling_fakes import Surface
+    w = wetted(Surface(pts, pts, seg, np.zeros((6, 2), np.int64)))
+    for r in (5e-4, 3e-3):
+        a, b = build_bins(w, r, 1e-3), build_bins_numpy(w, r, 1e-3)
+        assert (a.nx, a.ny) == (b.nx, b.ny)
+        np.testing.assert_array_equal(a.bin_start, b.bin_start)
+        np.testing.assert_array_equal(a.bin_items, b.bin_items)
+
+
 def test_relocation_limits():
     d = 1e-3
     small = np.array([1e-9, 1e-7, 1e-5]) * d

@@ -14,9 +14,20 @@ docs/INTERFACES.md.  ``step(dt, t_new)`` is called after ``F.step(dt)`` and repl
    S.apply_increment(δU); until the structural residual including the contact forces,
    ‖r − Ws^T λ‖, is below 1e-8 of the step's force scale (or δU stagnates at round-off).
    n, ξ, A, B are frozen at detection during the step (the paper's iterate i−1).
+   Clamped points (``Surface.fixed``) have a prescribed zero increment: their coefficients
+   in the contact rows are zeroed, so the contact share of a clamped node goes to the
+   support.  (K carries identity rows there; adding μ-springs to them let the clamp move
+   — the cause of the Antoci gate's crumpling next to the clamp at t ≈ 0.065 s.)
+   On one rank the default system is ``WoodburySystem``: K is factorised only when
+   refreshed, the iterations are a modified Newton on the structure (the contact exact);
+   the tangent is refreshed at once when the residual contracts by less than 0.1, and
+   otherwise when the time spent in the Newton iterations beyond the second since the
+   last refresh exceeds what that refresh cost (a ski-rental rule: within 2× of the best
+   fixed refresh interval, without tuning).
 4. ``S.end_step``; relocated particles updated (update.py, Eq. A13–A16, Eq. 22).
 5. Diagnostics: ``momentum_imbalance`` = |Σ m_p Δv_p + I_s|/max(..) with I_s the impulse
-   Δt·(contact force vector applied to the structure, summed over its x and y DOFs);
+   Δt·(contact force vector applied to the structure, summed over its x and y DOFs,
+   including the share of clamped nodes, which their support takes);
    ``max_penetration`` = deepest particle inside the TRUE deformed surface after the step.
 
 Friction (``cfg.friction`` = μ_f > 0; off by default).  Model: Coulomb-like uniform

@@ -87,6 +87,52 @@ def final_kick(vh, rhoh, ax, ay, drho_new, xsx, xsy, gx, gy, dt, rho0, b, gamma,
         rho_last[i] = rho[i]
 
 
+# Per-particle forms of the loops above (the same arithmetic), inlined into the threaded step
+# kernels of :mod:`fsi.sph.pipeline` and :mod:`fsi.sph.rates` (a call with a dozen array
+# arguments costs more than the update itself).
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def honour_overwrite_one(i, p, p_last, rho, rho_last, rho0, b, gamma):
+    if p[i] != p_last[i] and rho[i] == rho_last[i]:
+        rho[i] = tait_density(p[i], rho0, b, gamma)
+
+
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def kick_drift_one(i, x, v, a, rho, drho, xs, eps, dt, vh, rhoh):
+    """:func:`kick_drift` of particle i; returns its old position."""
+    hdt = 0.5 * dt
+    x0 = x[i, 0]; y0 = x[i, 1]
+    vh[i, 0] = v[i, 0] + hdt * a[i, 0]
+    vh[i, 1] = v[i, 1] + hdt * a[i, 1]
+    rhoh[i] = rho[i] + hdt * drho[i]
+    x[i, 0] += dt * (vh[i, 0] + eps * xs[i, 0])
+    x[i, 1] += dt * (vh[i, 1] + eps * xs[i, 1])
+    return x0, y0
+
+
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def predict_one(i, vh, rhoh, a, drho, dt):
+    """:func:`predict` of particle i: returns (v*_x, v*_y, rho*)."""
+    hdt = 0.5 * dt
+    return vh[i, 0] + hdt * a[i, 0], vh[i, 1] + hdt * a[i, 1], rhoh[i] + hdt * drho[i]
+
+
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def final_kick_one(i, vh, rhoh, a_x, a_y, d_r, s_x, s_y, gx, gy, dt, rho0, b, gamma,
+                   v, a, rho, drho, p, xs, p_last, rho_last):
+    """:func:`final_kick` of particle i, given its new rates (a_x, a_y without gravity)."""
+    hdt = 0.5 * dt
+    xs[i, 0] = s_x; xs[i, 1] = s_y
+    a[i, 0] = a_x + gx
+    a[i, 1] = a_y + gy
+    v[i, 0] = vh[i, 0] + hdt * a[i, 0]
+    v[i, 1] = vh[i, 1] + hdt * a[i, 1]
+    drho[i] = d_r
+    rho[i] = rhoh[i] + hdt * d_r
+    p[i] = tait_pressure(rho[i], rho0, b, gamma)
+    p_last[i] = p[i]
+    rho_last[i] = rho[i]
+
+
 def stable_dt_parts(h, c0, alpha, vmax, amax, cfl):
     """The three limits of the module docstring; returns dict(acoustic, viscous, body_force)."""
     parts = {"acoustic": cfl * h / (c0 + vmax)}

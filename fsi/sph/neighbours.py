@@ -85,6 +85,24 @@ def counting_sort(x, y, x0, y0, csx, csy, ncx, ncy):
     return order, count
 
 
+@njit(error_model="numpy", cache=True)
+def counting_order(cell, n, ncells):
+    """Stable counting sort of the first n precomputed cell indices: (order, cell_start) as
+    :func:`counting_sort` returns them."""
+    start = np.zeros(ncells + 1, np.int64)
+    for i in range(n):
+        start[cell[i] + 1] += 1
+    for c in range(ncells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        c = cell[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return order, start
+
+
 @njit(parallel=True, error_model="numpy", cache=True)
 def gather_rows(dst, src, order):
     """dst[k] = src[order[k]] for 1D float arrays (parallel copy)."""

@@ -19,7 +19,9 @@ from numba import njit, prange
 from fsi.sph.equations import (artificial_viscosity, artificial_viscosity_inv, continuity_term, momentum_term,
                                sound_speed, tait_pressure, xsph_weight)
 from fsi.sph.kernel import f_of_q, f_of_q_inv, w_of_q
+from fsi.sph.integrate import final_kick_one
 from fsi.sph.neighbours import cell_of
+from fsi.sph.parallel import fetch_add
 
 PAD = 16         # vector width x unroll of the pair loop (8 doubles x 2 on AVX-512)
 
@@ -173,6 +175,117 @@ def compute_rates(sx, sy, svx, svy, srho, spr, sc, sorig, start, x0, y0, csx, cs
                                                     spr[k], sc[k], invh, ad, ad_h2, h, eta2,
                                                     alpha, beta, m)
                 ax[i] = a_x; ay[i] = a_y; drho[i] = d_r; xsx[i] = s_x; xsy[i] = s_y
+
+
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def _eos(r, rho0, b, c0, gamma):
+    """P/rho^2 (Eq. 11) and c of a source of density r (as in :func:`build_sources`)."""
+    return tait_pressure(r, rho0, b, gamma) / (r * r), sound_speed(r, rho0, c0, gamma)
+
+
+@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
+def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, x0, y0, csx, csy, ncx, ncy,
+              h, m, alpha, beta, rho0, b, c0, gamma, kick, dt, gx, gy, vh, rhoh,
+              v, a, rho, drho, p, xs, p_last, rho_last, nthreads, ctr):
+    """The pair loop of :func:`compute_rates` on unsorted sources: the sources of cell c are
+    order[start[c]:start[c+1]] (a stable counting sort, so the same sequence as the sorted
+    arrays of :func:`build_sources`), and the source index of an owned particle is its owned
+    index (owned sources first, nreal of them).  P/rho^2 and c are computed while the row
+    buffers are packed.  Rows are taken dynamically by the threads (:mod:`fsi.sph.parallel`);
+    each thread packs into its own buffers.
+
+    With ``kick`` the new rates go straight into the final kick (integrate.final_kick_one:
+    v, a, rho, drho, p, xs, p_last, rho_last from vh, rhoh); otherwise a = rates + g,
+    drho and xs (the XSPH sum) are stored (the evaluation at rest of the initial state)."""
+    invh = 1.0 / h
+    ad = 15.0 / (7.0 * math.pi * h * h)
+    ad_h2 = ad * invh * invh
+    eta2 = 0.001 * h * h
+    nc = int(math.ceil(2.0 * h / csx - 1e-12))      # columns each side (2 for csx = h)
+    nr = int(math.ceil(2.0 * h / csy - 1e-12))      # rows each side (1 for csy = 2h)
+    far = 1.0e6 * (1.0 + abs(x0) + abs(y0) + ncx * csx + ncy * csy)
+    maxband = 0
+    for cy in range(ncy):
+        r0 = max(cy - nr, 0)
+        r1 = min(cy + nr, ncy - 1)
+        maxband = max(maxband, start[(r1 + 1) * ncx] - start[r0 * ncx])
+    cap = maxband + PAD
+    # per-thread buffers, allocated here: numba would hoist an allocation of loop-invariant
+    # size out of the prange body and so share it between the threads
+    buf = np.empty((nthreads, 7, cap))
+    cols = np.empty((nthreads, ncx + 1), np.int64)
+    for t in prange(nthreads):
+        bx = buf[t, 0]; by = buf[t, 1]; bvx = buf[t, 2]; bvy = buf[t, 3]
+        brho = buf[t, 4]; bpr = buf[t, 5]; bc = buf[t, 6]
+        col = cols[t]
+        while True:
+            cy = fetch_add(ctr, 0, 1)
+            if cy >= ncy:
+                break
+            row0 = cy * ncx
+            nown = 0
+            for k in range(start[row0], start[row0 + ncx]):
+                if order[k] < nreal:
+                    nown += 1
+            if nown == 0:
+                continue
+            r0 = max(cy - nr, 0)
+            r1 = min(cy + nr, ncy - 1)
+            L = 0
+            for ix in range(ncx):
+                col[ix] = L
+                for r in range(r0, r1 + 1):
+                    c = r * ncx + ix
+                    for k in range(start[c], start[c + 1]):
+                        j = order[k]
+                        bx[L] = sx[j]; by[L] = sy[j]; bvx[L] = svx[j]; bvy[L] = svy[j]
+                        rj = srho[j]
+                        brho[L] = rj
+                        bpr[L], bc[L] = _eos(rj, rho0, b, c0, gamma)
+                        L += 1
+            col[ncx] = L
+            for j in range(L, L + PAD):
+                bx[j] = far; by[j] = far; bvx[j] = 0.0; bvy[j] = 0.0
+                brho[j] = 1.0; bpr[j] = 0.0; bc[j] = 0.0
+            for ix in range(ncx):
+                c = row0 + ix
+                lo = col[max(ix - nc, 0)]
+                hi = col[min(ix + nc, ncx - 1) + 1]
+                hi = lo + ((hi - lo + PAD - 1) // PAD) * PAD
+                for k in range(start[c], start[c + 1]):
+                    i = order[k]
+                    if i >= nreal:
+                        continue
+                    ri = srho[i]
+                    pri, ci = _eos(ri, rho0, b, c0, gamma)
+                    a_x, a_y, d_r, s_x, s_y = _row_sums(bx, by, bvx, bvy, brho, bpr, bc, lo, hi,
+                                                        sx[i], sy[i], svx[i], svy[i], ri,
+                                                        pri, ci, invh, ad, ad_h2, h, eta2,
+                                                        alpha, beta, m)
+                    if kick:
+                        final_kick_one(i, vh, rhoh, a_x, a_y, d_r, s_x, s_y, gx, gy, dt, rho0, b,
+                                       gamma, v, a, rho, drho, p, xs, p_last, rho_last)
+                    else:
+                        a[i, 0] = a_x + gx; a[i, 1] = a_y + gy; drho[i] = d_r
+                        xs[i, 0] = s_x; xs[i, 1] = s_y
+
+
+@njit(fastmath=True, error_model="numpy", cache=True)
+def sorted_sources(sx, sy, svx, svy, srho, order, nreal, nb, rho0, b, c0, gamma):
+    """The sources in cell order (as :func:`build_sources` returns them, without start):
+    x, y, vx, vy, rho, P/rho^2, c, orig (owned index, -1 halo, -2 mirror) and pos (source ->
+    sorted position); for :func:`sph_gradient` and :func:`count_neighbours`."""
+    n = order.shape[0]
+    ox = np.empty(n); oy = np.empty(n); ovx = np.empty(n); ovy = np.empty(n)
+    orho = np.empty(n); opr = np.empty(n); oc = np.empty(n)
+    orig = np.empty(n, np.int64); pos = np.empty(n, np.int64)
+    for k in range(n):
+        j = order[k]
+        ox[k] = sx[j]; oy[k] = sy[j]; ovx[k] = svx[j]; ovy[k] = svy[j]; orho[k] = srho[j]
+        opr[k], oc[k] = _eos(srho[j], rho0, b, c0, gamma)
+        orig[k] = j if j < nreal else (-1 if j < nb else -2)
+        pos[j] = k
+    return ox, oy, ovx, ovy, orho, opr, oc, orig, pos
 
 
 @njit(parallel=True, error_model="numpy", cache=True)

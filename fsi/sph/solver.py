@@ -22,7 +22,7 @@ import warnings
 
 import numpy as np
 
-from fsi.sph import decomposition, frames, integrate, neighbours, rates, walls as wallmod
+from fsi.sph import decomposition, frames, integrate, neighbours, parallel, pipeline, rates, walls as wallmod
 from fsi.sph.equations import tait_density_np, tait_pressure_np
 from fsi.sph.kernel import alpha_d
 
@@ -97,8 +97,11 @@ class FluidSolver:
         self.steps = 0
         self.frames_written = 0
         self._t_sph = 0.0
-        self.timings_detail = {"halo": 0.0, "mirrors": 0.0, "sort": 0.0, "rates": 0.0,
-                               "integrate": 0.0, "migrate": 0.0}
+        self.timings_detail = {"integrate": 0.0, "migrate": 0.0, "halo": 0.0, "mirrors": 0.0,
+                               "sort": 0.0, "rates": 0.0}
+        self._cap = 0                          # capacity of the source arrays (owned, halo, mirrors)
+        self._S = None                         # sources in cell order, built on demand
+        self._vh = np.empty((0, 2)); self._rhoh = np.empty(0)
         self._warned_ratio = 0.0
 
         x, top = lattice(fluid.blocks, self.dx)
@@ -117,10 +120,7 @@ class FluidSolver:
         self.p = tait_pressure_np(self.rho, self.rho0, self.c0, self.gamma)
         self._resort()
         # rates at t = 0 (the first kick needs a^0 and drho^0)
-        ax, ay, dr, xsx, xsy = self._evaluate(self.x, self.v[:, 0].copy(), self.v[:, 1].copy(), self.rho)
-        self.a = np.column_stack([ax + self.g[0], ay + self.g[1]])
-        self.drho = dr
-        self.xs = np.column_stack([xsx, xsy])
+        self._evaluate(self.a, self.drho, self.xs)
         self._mark()
 
     # ------------------------------------------------------------------ properties
@@ -156,41 +156,106 @@ class FluidSolver:
         for name in ("x", "v", "a", "rho", "drho", "xs", "p"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[o]))
 
-    def _evaluate(self, x, vx, vy, rho):
-        """Rates at owned particles from (x, v, rho) of owned + halo + mirror particles.
-        Returns ax, ay (without gravity), drho, xsph_x, xsph_y; keeps the sorted sources."""
+    def _src_capacity(self, need, keep):
+        """Source arrays (x, y, vx, vy, rho; owned first, then halo, then mirrors) of at least
+        ``need`` entries, the first ``keep`` preserved; grown by 25 % at a time."""
+        if need <= self._cap:
+            return
+        cap = int(need * 1.25) + 64
+        for name, dtype in (("_sx", float), ("_sy", float), ("_svx", float), ("_svy", float),
+                            ("_srho", float), ("_nimg", np.int64)):
+            new = np.empty(cap, dtype)
+            if keep:
+                new[:keep] = getattr(self, name)[:keep]
+            setattr(self, name, new)
+        self._scell = np.empty(cap, np.int64)
+        self._cap = cap
+
+    def _add_halo(self, n):
+        """MPI: append the halo copies (x, v*, rho* of other ranks' particles within 2h of this
+        slab) after the n owned sources; returns the number of base sources."""
+        if self.size == 1:
+            return n
+        own = np.column_stack([self._sx[:n], self._sy[:n], self._svx[:n], self._svy[:n], self._srho[:n]])
+        halo = self.decomp.halo(own)
+        nb = n + halo.shape[0]
+        self._src_capacity(nb, n)
+        for c, name in enumerate(("_sx", "_sy", "_svx", "_svy", "_srho")):
+            getattr(self, name)[n:nb] = halo[:, c]
+        return nb
+
+    def _count_mirrors(self, nb):
+        nch = parallel.nchunks(nb)
+        box = pipeline.fresh_box(nch)
+        cnt = np.zeros(nch, np.int64)
+        self._src_capacity(nb, nb)
+        pipeline.mirror_count(self._sx, self._sy, self._svx, self._svy, self._srho, nb, self.seg, self.adj,
+                              2.0 * self.h, self._nimg, box, cnt, parallel.nthreads(), parallel.counter())
+        return box, cnt
+
+    def _rates(self, n, nb, box, cnt, kick, dt, vh, rhoh, out):
+        """Mirrors, cell sort and pair loop over the n owned + (nb - n) halo sources already in
+        the source arrays (box, cnt: bounding boxes and image counts per chunk).  With kick the
+        final kick writes the state (out = v, a, rho, drho, p, xs, p_last, rho_last); without,
+        out = (a, drho, xs) get the rates at rest (a with gravity)."""
         td = self.timings_detail
         t0 = time.perf_counter()
-        n = x.shape[0]
-        bx = np.ascontiguousarray(x[:, 0]); by = np.ascontiguousarray(x[:, 1])
-        bvx, bvy, brho = vx, vy, rho
-        if self.size > 1:
-            halo = self.decomp.halo(np.column_stack([bx, by, vx, vy, rho]))
-            if halo.shape[0]:
-                bx = np.concatenate([bx, halo[:, 0]]); by = np.concatenate([by, halo[:, 1]])
-                bvx = np.concatenate([vx, halo[:, 2]]); bvy = np.concatenate([vy, halo[:, 3]])
-                brho = np.concatenate([rho, halo[:, 4]])
-        t1 = time.perf_counter()
-        mx, my, mvx, mvy, mrho = wallmod.mirror_particles(bx, by, bvx, bvy, brho, self.seg, self.adj,
-                                                          2.0 * self.h)
-        t2 = time.perf_counter()
-        if bx.size:
-            xmin, ymin, xmax, ymax = neighbours.bbox(bx, by, bx.size)
-            if mx.size:
-                a0, b0, a1, b1 = neighbours.bbox(mx, my, mx.size)
-                xmin, ymin, xmax, ymax = min(xmin, a0), min(ymin, b0), max(xmax, a1), max(ymax, b1)
+        nm = int(cnt.sum())
+        ns = nb + nm
+        self._src_capacity(ns, nb)
+        if nb:
+            xmin, ymin, xmax, ymax = pipeline.reduce_box(box)
         else:
             xmin = ymin = 0.0; xmax = ymax = 1.0
         grid = neighbours.Grid(xmin, ymin, xmax, ymax, self.csx, self.csy)
-        S = rates.build_sources(bx, by, bvx, bvy, brho, n, mx, my, mvx, mvy, mrho, *grid.params(),
-                                self.rho0, self.B, self.c0, self.gamma)
+        moff = np.empty(cnt.size, np.int64)
+        if cnt.size:
+            moff[0] = nb
+            np.cumsum(cnt[:-1], out=moff[1:])
+            moff[1:] += nb
+        T = parallel.nthreads()
+        pipeline.place(self._sx, self._sy, self._svx, self._svy, self._srho, nb, self._nimg, moff, self.seg,
+                       self.adj, 2.0 * self.h, *grid.params(), self._scell, T, parallel.counter())
+        t1 = time.perf_counter()
+        order, start = neighbours.counting_order(self._scell, ns, grid.ncells)
+        t2 = time.perf_counter()
+        if kick:
+            v, a, rho, drho, p, xs, p_last, rho_last = out
+        else:
+            a, drho, xs = out
+            v = a; rho = p = p_last = rho_last = drho          # unused (same types)
+        rates.pair_rows(self._sx, self._sy, self._svx, self._svy, self._srho, order, start, n,
+                        *grid.params(), self.h, self.mass, self.alpha, self.beta, self.rho0, self.B,
+                        self.c0, self.gamma, kick, float(dt), self.g[0], self.g[1], vh, rhoh,
+                        v, a, rho, drho, p, xs, p_last, rho_last, T, parallel.counter())
         t3 = time.perf_counter()
-        out = [np.empty(n) for _ in range(5)]
-        rates.compute_rates(*S[:9], *grid.params(), self.h, self.mass, self.alpha, self.beta, *out)
-        t4 = time.perf_counter()
-        self._src, self._grid, self._nmirror, self._nhalo = S, grid, mx.size, bx.size - n
-        td["halo"] += t1 - t0; td["mirrors"] += t2 - t1; td["sort"] += t3 - t2; td["rates"] += t4 - t3
-        return out
+        self._order, self._start, self._grid, self._nreal, self._nb = order, start, grid, n, nb
+        self._nmirror, self._nhalo = nm, nb - n
+        self._S = None
+        td["mirrors"] += t1 - t0; td["sort"] += t2 - t1; td["rates"] += t3 - t2
+
+    def _sources(self):
+        """The sources of the last evaluation in cell order (rates.sorted_sources), cached."""
+        if self._S is None:
+            self._S = rates.sorted_sources(self._sx, self._sy, self._svx, self._svy, self._srho, self._order,
+                                           self._nreal, self._nb, self.rho0, self.B, self.c0, self.gamma)
+        return self._S
+
+    def _evaluate(self, a, drho, xs):
+        """Rates at owned particles from (x, v, rho) of owned + halo + mirror particles (no
+        time integration): a (with gravity), drho and the XSPH sum xs written into the arrays
+        given; keeps the neighbour data for gradient()."""
+        n = self.x.shape[0]
+        t0 = time.perf_counter()
+        self._src_capacity(n, 0)
+        self._sx[:n] = self.x[:, 0]; self._sy[:n] = self.x[:, 1]
+        self._svx[:n] = self.v[:, 0]; self._svy[:n] = self.v[:, 1]; self._srho[:n] = self.rho
+        nb = self._add_halo(n)
+        t1 = time.perf_counter()
+        box, cnt = self._count_mirrors(nb)
+        self.timings_detail["halo"] += t1 - t0
+        self.timings_detail["mirrors"] += time.perf_counter() - t1
+        self._rates(n, nb, box, cnt, False, 0.0, self.v, self.rho, (a, drho, xs))
 
     # ------------------------------------------------------------------ time step
     def stable_dt(self, cfl: float) -> float:
@@ -225,46 +290,62 @@ class FluidSolver:
         dt = float(dt)
         if self.steps % self.check_every == 0:
             self._check_dt(dt)
-        self._honour_overwrites()
+        honour = self._p_last.shape == self.p.shape
         n = self.x.shape[0]
-        xold = np.empty_like(self.x); vh = np.empty_like(self.v); rhoh = np.empty_like(self.rho)
-        integrate.kick_drift(self.x, self.v, self.a, self.rho, self.drho, self.xs, self.eps, dt,
-                             xold, vh, rhoh)
-        wallmod.safeguard(xold, self.x, vh, self.seg, self.dmin)
+        if self._vh.shape[0] != n:
+            self._vh = np.empty((n, 2)); self._rhoh = np.empty(n)
+        vh, rhoh = self._vh, self._rhoh
+        self._src_capacity(n, 0)
+        resort = (self.steps + 1) % self.resort_every == 0
+        count = self.size == 1 and not resort       # mirrors counted in the same pass
+        nch = parallel.nchunks(n)
+        box = pipeline.fresh_box(nch)
+        cnt = np.zeros(nch, np.int64)
+        # kick, drift, safeguard, predict (x and the sources [0, n) in place)
+        pipeline.advance(self.x, self.v, self.a, self.rho, self.drho, self.xs, self.p, self._p_last,
+                         self._rho_last, honour, self.rho0, self.B, self.gamma, self.eps, dt, self.seg,
+                         self.dmin, vh, rhoh, self._sx, self._sy, self._svx, self._svy, self._srho,
+                         count, self.adj, 2.0 * self.h, self._nimg, box, cnt, parallel.nthreads(),
+                         parallel.counter())
         t1 = time.perf_counter()
         td["integrate"] += t1 - t_start
-        x, a, drho, xs = self.x, self.a, self.drho, self.xs
+        x = self.x
         if self.size > 1:
-            cols = np.column_stack([x, vh, a, rhoh, drho, xs])
+            cols = np.column_stack([x, vh, rhoh, self._svx[:n], self._svy[:n], self._srho[:n]])
             cols, _ = self.decomp.migrate(cols)
             if self.decomp.rebalance_every and (self.steps + 1) % self.decomp.rebalance_every == 0:
                 if self.decomp.rebalance(cols[:, 0]):
                     cols, _ = self.decomp.migrate(cols)
+            n = cols.shape[0]
             x = np.ascontiguousarray(cols[:, 0:2]); vh = np.ascontiguousarray(cols[:, 2:4])
-            a = np.ascontiguousarray(cols[:, 4:6]); rhoh = np.ascontiguousarray(cols[:, 6])
-            drho = np.ascontiguousarray(cols[:, 7]); xs = np.ascontiguousarray(cols[:, 8:10])
-        if (self.steps + 1) % self.resort_every == 0:
+            rhoh = np.ascontiguousarray(cols[:, 4])
+            self._src_capacity(n, 0)
+            self._sx[:n] = cols[:, 0]; self._sy[:n] = cols[:, 1]
+            self._svx[:n] = cols[:, 5]; self._svy[:n] = cols[:, 6]; self._srho[:n] = cols[:, 7]
+        if resort:
             o = self._perm_cell_order(x)
-            x, vh, a, rhoh, drho, xs = (np.ascontiguousarray(q[o]) for q in (x, vh, a, rhoh, drho, xs))
-        n = x.shape[0]
-        vsx = np.empty(n); vsy = np.empty(n); rhos = np.empty(n)
-        integrate.predict(vh, rhoh, a, drho, dt, vsx, vsy, rhos)
+            x = np.ascontiguousarray(x[o]); vh = np.ascontiguousarray(vh[o]); rhoh = rhoh[o]
+            for name in ("_sx", "_sy", "_svx", "_svy", "_srho"):
+                arr = getattr(self, name)
+                arr[:n] = arr[:n][o]
+        self._vh, self._rhoh = vh, rhoh
         t2 = time.perf_counter()
         td["migrate"] += t2 - t1
-        ax, ay, drn, xsx, xsy = self._evaluate(x, vsx, vsy, rhos)
+        nb = self._add_halo(n)
         t3 = time.perf_counter()
+        td["halo"] += t3 - t2
+        if not count:
+            box, cnt = self._count_mirrors(nb)
+            td["mirrors"] += time.perf_counter() - t3
         if self.v.shape[0] != n:
-            self.v = np.empty((n, 2)); self.rho = np.empty(n); self.p = np.empty(n)
+            self.v = np.empty((n, 2)); self.a = np.empty((n, 2)); self.xs = np.empty((n, 2))
+            self.rho = np.empty(n); self.drho = np.empty(n); self.p = np.empty(n)
             self._p_last = np.empty(n); self._rho_last = np.empty(n)
         self.x = x
-        self.a = np.empty((n, 2)); self.drho = np.empty(n); self.xs = np.empty((n, 2))
-        integrate.final_kick(vh, rhoh, ax, ay, drn, xsx, xsy, self.g[0], self.g[1], dt, self.rho0,
-                             self.B, self.gamma, self.v, self.a, self.rho, self.drho, self.p, self.xs,
-                             self._p_last, self._rho_last)
+        self._rates(n, nb, box, cnt, True, dt, vh, rhoh,
+                    (self.v, self.a, self.rho, self.drho, self.p, self.xs, self._p_last, self._rho_last))
         self.steps += 1
-        t4 = time.perf_counter()
-        td["integrate"] += t4 - t3
-        self._t_sph += t4 - t_start
+        self._t_sph += time.perf_counter() - t_start
 
     # ------------------------------------------------------------------ coupling helpers
     def neighbours_near(self, points, radius) -> np.ndarray:
@@ -290,10 +371,11 @@ class FluidSolver:
         idx = np.asarray(idx, dtype=np.int64).reshape(-1)
         if idx.size == 0:
             return np.zeros((0, 2))
-        S = self._src
-        sx, sy, srho, spr, start, pos = S[0], S[1], S[4], S[5], S[8], S[9]
+        S = self._sources()
+        sx, sy, srho, spr, pos = S[0], S[1], S[4], S[5], S[8]
         f = srho if field == "rho" else spr * srho * srho
-        return rates.sph_gradient(pos[idx], f, sx, sy, srho, S[7], start, *self._grid.params(), self.h, self.mass)
+        return rates.sph_gradient(pos[idx], f, sx, sy, srho, S[7], self._start, *self._grid.params(), self.h,
+                                  self.mass)
 
     # ------------------------------------------------------------------ probes
     def _allreduce(self, val, op):
@@ -352,8 +434,8 @@ class FluidSolver:
     def mean_neighbours(self) -> float:
         """Mean number of particles (fluid and mirror, self included) within 2h of an owned
         particle, at the last evaluation."""
-        S = self._src
-        cnt = rates.count_neighbours(S[0], S[1], S[7], S[8], *self._grid.params(), self.h)
+        S = self._sources()
+        cnt = rates.count_neighbours(S[0], S[1], S[7], self._start, *self._grid.params(), self.h)
         tot = self._allreduce(float(cnt.sum()), "sum")
         return tot / self.n_global
 
@@ -394,5 +476,5 @@ class FluidSolver:
         self.decomp.cuts = np.asarray(state["cuts"], dtype=np.float64).copy()
         self.steps, self.frames_written = steps, frames_written
         self._mark()
-        # neighbour data for gradient() at the restored positions
-        self._evaluate(self.x, self.v[:, 0].copy(), self.v[:, 1].copy(), self.rho)
+        # neighbour data for gradient() at the restored positions (the rates are discarded)
+        self._evaluate(np.empty_like(self.a), np.empty_like(self.drho), np.empty_like(self.xs))

@@ -96,6 +96,39 @@ def _near_any(bx, by, seg, R):
     return np.nonzero(near)[0]
 
 
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def near_wall(x, y, seg, R):
+    """Per-particle form of :func:`_near_any` (the same test, for the parallel kernels)."""
+    near = False
+    for s in range(seg.shape[0]):
+        rx = x - seg[s, 0]; ry = y - seg[s, 1]
+        d = rx * seg[s, 6] + ry * seg[s, 7]
+        t = rx * seg[s, 4] + ry * seg[s, 5]
+        near = near | ((abs(d) < R) & (t >= 0.0) & (t <= seg[s, 8]))
+    return near
+
+
+MAX_IMAGES = MAX_HITS + MAX_HITS * (MAX_HITS - 1) // 2     # singles + corner doubles
+
+
+@njit(error_model="numpy", cache=True)
+def write_images(x, y, vx, vy, rho, seg, adj, R, hits, mx, my, mvx, mvy, mrho, o):
+    """The mirror particles of one particle (single images across every segment within R with
+    the foot on it, then the double image across each adjacent later segment: the order of
+    :func:`mirror_particles`), written at o, o+1, ...; returns the next free index."""
+    k = _hits(x, y, seg, R, hits)
+    for p in range(k):
+        x1, y1, u1, w1 = _reflect(x, y, vx, vy, seg, hits[p])
+        mx[o] = x1; my[o] = y1; mvx[o] = u1; mvy[o] = w1; mrho[o] = rho
+        o += 1
+        for q in range(p + 1, k):
+            if adj[hits[p], hits[q]]:
+                x2, y2, u2, w2 = _reflect(x1, y1, u1, w1, seg, hits[q])
+                mx[o] = x2; my[o] = y2; mvx[o] = u2; mvy[o] = w2; mrho[o] = rho
+                o += 1
+    return o
+
+
 @njit(error_model="numpy", cache=True)
 def mirror_particles(bx, by, bvx, bvy, brho, seg, adj, R):
     """Mirror particles of the base particles (owned and halo) for the wall segments ``seg``:
@@ -172,6 +205,58 @@ def _maybe_crossing(xold, x, seg):
     return np.nonzero(flag)[0]
 
 
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def maybe_crossing(x0, y0, x1, y1, seg):
+    """Per-particle form of :func:`_maybe_crossing` (the same test, for the parallel kernels)."""
+    flag = False
+    for s in range(seg.shape[0]):
+        ax = seg[s, 0]; ay = seg[s, 1]; nx = seg[s, 6]; ny = seg[s, 7]
+        d0 = nx * (x0 - ax) + ny * (y0 - ay)
+        d1 = nx * (x1 - ax) + ny * (y1 - ay)
+        flag = flag | (d0 * d1 <= 0.0)
+    return flag
+
+
+@njit(error_model="numpy", cache=True)
+def safeguard_one(x0, y0, qx, qy, vx, vy, seg, dmin):
+    """The safeguard of one particle whose drift (x0, y0) -> (qx, qy) may cross a wall (module
+    docstring).  Returns the corrected (qx, qy, vx, vy) and whether it was reflected."""
+    px = x0; py = y0
+    ok = False
+    hit = False
+    for it in range(4):
+        s, lam = _first_crossing(px, py, qx, qy, seg)
+        if s < 0:
+            ok = True
+            break
+        hit = True
+        ax = seg[s, 0]; ay = seg[s, 1]; nx = seg[s, 6]; ny = seg[s, 7]
+        d0 = nx * (px - ax) + ny * (py - ay)
+        side = 1.0 if d0 > 0.0 else -1.0
+        # crossing point, nudged dmin back to the fluid side: start of the reflected path
+        cx = px + lam * (qx - px); cy = py + lam * (qy - py)
+        dc = nx * (cx - ax) + ny * (cy - ay)
+        cx += (side * dmin - dc) * nx; cy += (side * dmin - dc) * ny
+        # specular reflection of the end point, at least dmin on the fluid side
+        d1 = nx * (qx - ax) + ny * (qy - ay)
+        dn = -d1
+        if side * dn < dmin:
+            dn = side * dmin
+        qx += (dn - d1) * nx; qy += (dn - d1) * ny
+        vn = vx * nx + vy * ny
+        if vn * side < 0.0:
+            vx -= 2.0 * vn * nx; vy -= 2.0 * vn * ny
+        px = cx; py = cy
+    if not ok:
+        s, lam = _first_crossing(x0, y0, qx, qy, seg)
+        if s >= 0:
+            qx = x0; qy = y0
+            nx = seg[s, 6]; ny = seg[s, 7]
+            vn = vx * nx + vy * ny
+            vx -= vn * nx; vy -= vn * ny
+    return qx, qy, vx, vy, hit
+
+
 @njit(error_model="numpy", cache=True)
 def safeguard(xold, x, v, seg, dmin):
     """Reflect every particle whose drift xold[i] -> x[i] crosses a wall segment (see the
@@ -181,41 +266,8 @@ def safeguard(xold, x, v, seg, dmin):
         return 0
     nref = 0
     for i in _maybe_crossing(xold, x, seg):
-        px = xold[i, 0]; py = xold[i, 1]
-        qx = x[i, 0]; qy = x[i, 1]
-        vx = v[i, 0]; vy = v[i, 1]
-        ok = False
-        hit = False
-        for it in range(4):
-            s, lam = _first_crossing(px, py, qx, qy, seg)
-            if s < 0:
-                ok = True
-                break
-            hit = True
-            ax = seg[s, 0]; ay = seg[s, 1]; nx = seg[s, 6]; ny = seg[s, 7]
-            d0 = nx * (px - ax) + ny * (py - ay)
-            side = 1.0 if d0 > 0.0 else -1.0
-            # crossing point, nudged dmin back to the fluid side: start of the reflected path
-            cx = px + lam * (qx - px); cy = py + lam * (qy - py)
-            dc = nx * (cx - ax) + ny * (cy - ay)
-            cx += (side * dmin - dc) * nx; cy += (side * dmin - dc) * ny
-            # specular reflection of the end point, at least dmin on the fluid side
-            d1 = nx * (qx - ax) + ny * (qy - ay)
-            dn = -d1
-            if side * dn < dmin:
-                dn = side * dmin
-            qx += (dn - d1) * nx; qy += (dn - d1) * ny
-            vn = vx * nx + vy * ny
-            if vn * side < 0.0:
-                vx -= 2.0 * vn * nx; vy -= 2.0 * vn * ny
-            px = cx; py = cy
-        if not ok:
-            s, lam = _first_crossing(xold[i, 0], xold[i, 1], qx, qy, seg)
-            if s >= 0:
-                qx = xold[i, 0]; qy = xold[i, 1]
-                nx = seg[s, 6]; ny = seg[s, 7]
-                vn = vx * nx + vy * ny
-                vx -= vn * nx; vy -= vn * ny
+        qx, qy, vx, vy, hit = safeguard_one(xold[i, 0], xold[i, 1], x[i, 0], x[i, 1], v[i, 0], v[i, 1],
+                                            seg, dmin)
         if hit:
             nref += 1
         x[i, 0] = qx; x[i, 1] = qy

@@ -1,0 +1,55 @@
+"""Thread plumbing for the numba kernels: dynamic (work-stealing) chunk scheduling.
+
+numba's ``prange`` splits an iteration range statically into one contiguous block per thread,
+so a step takes as long as its slowest thread.  On a shared machine one of the threads often
+shares its core with another process and runs at half speed: with static blocks 2 threads were
+then no faster than 1 (measured: pair loop 2.39 ms on 1 and on 2 threads).  Here each kernel runs
+``prange(nthreads)`` and every thread repeatedly takes the next unprocessed chunk from a shared
+counter (an atomic fetch-and-add), so a thread that gets less CPU simply processes fewer chunks.
+
+Determinism: chunks are fixed by the data (never by the thread count or timing) and every
+output element is written by exactly one chunk, computed from inputs only (per-particle
+outputs, or per-chunk partial results reduced in chunk order afterwards).  Which thread ran a
+chunk never changes a bit of the result.
+
+Nothing here knows any physics.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+CHUNK = 1024        # particles per chunk of the per-particle kernels
+
+
+@intrinsic
+def fetch_add(typingctx, arr, idx, val):
+    """Atomic ``old = arr[idx]; arr[idx] += val; return old`` on an int64 array (seq_cst)."""
+    if not (isinstance(arr, types.Array) and arr.dtype == types.int64):
+        return None
+    sig = types.int64(arr, types.intp, types.int64)
+
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1]])
+        return builder.atomic_rmw("add", ptr, args[2], "seq_cst")
+
+    return sig, codegen
+
+
+def nthreads() -> int:
+    """Threads the next parallel kernel runs on (numba.get_num_threads(), outside jit code)."""
+    return int(numba.get_num_threads())
+
+
+def counter() -> np.ndarray:
+    """A fresh shared chunk counter (pass one per kernel call)."""
+    return np.zeros(1, np.int64)
+
+
+def nchunks(n: int, chunk: int = CHUNK) -> int:
+    return (int(n) + chunk - 1) // chunk

@@ -136,6 +136,8 @@ class Coupler:
         con = detect(F.x, cand, w, bins, d)
         k = len(con)
         target = ssosd.relocation(ssosd.overlap(con.phi, d), d)
+        if self._steps == 0:
+            self._warn_initial_layer(con.phi, target, dt)
         m = np.broadcast_to(np.asarray(F.m, dtype=np.float64), (len(F.x),))[con.idx]
         t_tan = w.tangents[con.seg]
         # tangential slip direction for friction: particle velocity relative to the surface
@@ -312,6 +314,20 @@ class Coupler:
                           contacts_mean=self._contacts_total / self._steps,
                           momentum_fluid=p_fluid, impulse_structure=imp)
         return self.stats
+
+    def _warn_initial_layer(self, phi, target, dt):
+        """Eq. 15 is made for particles that enter the layer a little per step.  Fluid that
+        STARTS inside it (φ0 < |d|, e.g. |d| above half the spacing of a block touching the
+        structure) is pushed out within the first steps at up to 2 newΔ/Δt: warn."""
+        vmax = float(2.0 * target.max() / dt) if len(target) else 0.0
+        phimin = float(phi.min()) if len(phi) else math.inf
+        vmax = self.comm.allreduce(vmax, op=MPI.MAX)
+        phimin = self.comm.allreduce(phimin, op=MPI.MIN)
+        if vmax > 0.5 * self.v_max and self.comm.Get_rank() == 0:
+            warnings.warn(f"fluid starts inside the contact layer (closest particle {phimin:.3g} m from "
+                          f"the structure, |d| = {self.layer_depth:.3g} m): the first relocations give "
+                          f"it up to {vmax:.3g} m/s; use a layer_depth below {max(phimin, 0.0):.3g} m or "
+                          f"start the fluid farther away", stacklevel=3)
 
     def _assemble(self, matrix: bool):
         """S.assemble(matrix=...) where the structure offers it (refresh r only when

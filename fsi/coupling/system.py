@@ -275,10 +275,11 @@ class WoodburySystem:
     whichever of t, c (number of active contacts) is smaller; the small dense matrix is
     factorised once per active set of the step and reused by the Newton iterations.  Per
     active-set pass only the values of δU at the contacts' DOFs are formed
-    (E_D^T δU = y_D − Z_D,T x, Z_D gathered once per step); the full δU (one N × s product)
-    once per Newton iteration (``expand``).  Exact for the K that was factorised (checked
+    (E_D^T δU = y_D + G_D,T (q − x)); the full δU (one N × t product, Z_T gathered per
+    active set) once per Newton iteration (``expand``).  Exact for the factorised K (checked
     against CondensedSystem in the tests).  The coupler refreshes K (``refresh``) when the
-    step size changes or Newton's residual contracts by less than 0.1 per iteration; between
+    step size changes, Newton's residual contracts by less than 0.1 per iteration, or by the
+    ski-rental rule of coupler.py (the extra iterations have cost more than a refresh); between
     refreshes the structure's part of Newton is a modified Newton (the contact part is
     always exact), converged to the same tolerance.  SuperLU (scipy) factorises K.
     """
@@ -291,7 +292,7 @@ class WoodburySystem:
         self.dt = None
         self._yr = None
         self._small = {}
-        self._Zd = None
+        self._colD = np.zeros(0, dtype=np.int64)
 
     def refresh(self, K, surface_dofs: np.ndarray):
         """Factorise K (a sequential AIJ) and compute Z = K^{-1} E_S for the wetted DOFs."""
@@ -314,14 +315,13 @@ class WoodburySystem:
             self.dU = K.createVecRight()
         self.refreshes += 1
         self._small = {}
-        self._Zd = None
         self.timings["refresh"] += time.perf_counter() - t0
 
     def new_step(self, dofs_all: np.ndarray):
         """Contacts of a new step (their DOFs, (C,4)): drop the cached small factors."""
         self._small = {}
         self._dofs_all = dofs_all
-        self._Zd = self.Z[dofs_all.ravel(), :] if len(dofs_all) else np.zeros((0, len(self.S)))
+        self._colD = self.col[dofs_all.ravel()]                # −1: clamped / not wetted (Z row 0)
 
     def set_rhs(self, r):
         """y_r = K^{-1} r for this Newton iteration (reused by every active-set pass)."""
@@ -347,8 +347,13 @@ class WoodburySystem:
             return f
         GTT = self.G[np.ix_(T, T)]
         f["GTT"] = GTT
-        f["ZdT"] = np.ascontiguousarray(self._Zd[:, T])
+        # Z at the step's contact DOFs and T's columns: rows of G (D ⊂ S)
+        cD = self._colD
+        ZdT = self.G[np.maximum(cD, 0)][:, T]
+        ZdT[cD < 0] = 0.0
+        f["ZdT"] = ZdT
         f["ST"] = self.S[T]
+        f["ZT"] = np.ascontiguousarray(self.Z[:, T])
         if c < t:                                              # c-form
             A = np.einsum("pk,pkj->pj", cs, GTT[li])                       # (c,t): C_p G
             cap = np.einsum("pqk,qk->pq", A[:, li], ws)                     # C G W^T
@@ -392,7 +397,7 @@ class WoodburySystem:
                 Py = np.bincount(li.ravel(), (ws * (rows.mu * cy)[:, None]).ravel(), t)
                 x = sla.lu_solve(f["lu"], Py, check_finite=False)
             zT = q - x
-            self._corr = (f["ST"], zT)
+            self._corr = (f["ZT"], zT)
         else:
             self._corr = None
         D = self._dofs_all
@@ -406,14 +411,12 @@ class WoodburySystem:
         return dUd
 
     def expand(self):
-        """Full δU of the last solve, y_r + Z_T z_T = K^{-1}(r + E_T z_T) (Vec, ndarray)."""
+        """Full δU of the last solve, y_r + Z_T z_T (Vec, ndarray)."""
         t0 = time.perf_counter()
         if self._corr is None:
             dU_all = self._yr
-        else:                                  # K^{-1}(r + E_T z_T): one back-substitution
-            b = self._r.copy()
-            np.add.at(b, self._corr[0], self._corr[1])
-            dU_all = self.lu.solve(b)
+        else:
+            dU_all = self._yr + self._corr[0] @ self._corr[1]
         self.dU.setArray(dU_all)
         self.timings["factor_solve"] += time.perf_counter() - t0
         return self.dU, dU_all

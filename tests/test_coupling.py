@@ -391,3 +391,24 @@ def test_uncoupled_scenes_import_no_coupling():
     env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(__file__)))
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
+
+
+def test_open_end_of_wetted_polyline_is_outside():
+    """An open wetted polyline (the gate's right face x = 0.005 going up to a clamped top
+    corner at y = 0.08, then the unwetted clamp): a particle above the corner, beyond the
+    end of the face, is outside (φ = +distance to the corner); one beside the face, inside
+    the solid, is inside (φ = −depth); one in front of it is outside."""
+    from fsi.coupling.contact import detect
+    from fsi.coupling.surface import build_bins, wetted
+    from test_coupling_fakes import Surface
+    ys = np.linspace(0.0, 0.08, 9)
+    pts = np.column_stack((np.full(9, 0.005), ys))
+    seg = np.column_stack((np.arange(8), np.arange(1, 9)))       # upward: normal (dy, −dx)/l = +x
+    w = wetted(Surface(pts, pts, seg, np.zeros((9, 2), np.int64)))
+    assert w.open_end[0] and w.open_end[8] and not w.open_end[1:8].any()
+    x = np.array([[0.0045, 0.0805], [0.0045, 0.05], [0.0055, 0.05]])
+    c = detect(x, np.arange(3), w, build_bins(w, 2e-3), depth=2e-3)
+    phi = dict(zip(c.idx, c.phi))
+    assert phi[0] == pytest.approx(np.hypot(5e-4, 5e-4), rel=1e-12)
+    assert phi[1] == pytest.approx(-5e-4, rel=1e-12)
+    assert phi[2] == pytest.approx(5e-4, rel=1e-12)

@@ -12,8 +12,13 @@ near the structure) we find the nearest segment A–B of the deformed wetted sur
 Choice at vertices (ξ clamped to 0 or 1, the nearest feature is the vertex V): the sign
 of φ is that of the vertex pseudo-normal n_V·(x_p − x_V) (correct at convex and concave
 corners, see surface.py), |φ| = |x_p − x_V|, and n = sign·(x_p − x_V)/|x_p − x_V|, i.e.
-the gradient of the signed distance; if the particle sits on the vertex, n = n_V.  On the
-open ends of the wetted polyline (next to a clamp) n_V is the one segment's normal.
+the gradient of the signed distance; if the particle sits on the vertex, n = n_V.
+Open ends of the wetted polyline (the corners where it meets a clamped, unwetted edge):
+a particle whose nearest feature is such an end lies beyond the end of the wetted face,
+on the clamp's side, which is outside the solid (a particle inside the solid near the
+corner projects onto the end segment itself), so its sign is +.  (The one segment's
+normal, used before, classified e.g. a particle above the clamped top-right corner of the
+Antoci gate as inside by its distance, and moved it toward the corner.)
 On a segment interior n is the segment normal and φ = n·(x_p − x_C).  Ties between
 segments (a vertex shared by two) give the same C, φ and n, so the choice is immaterial.
 
@@ -30,7 +35,7 @@ from fsi.coupling.surface import SegmentBins, Wetted
 
 
 @numba.njit(cache=True)
-def _detect_kernel(xp, pts, seg, tan, nrm, ln, vnrm, origin, size, nx, ny, bstart, bitems, depth,
+def _detect_kernel(xp, pts, seg, tan, nrm, ln, vnrm, vopen, origin, size, nx, ny, bstart, bitems, depth,
                    out_seg, out_xi, out_n, out_phi, out_c):
     k = xp.shape[0]
     for q in range(k):
@@ -75,7 +80,7 @@ def _detect_kernel(xp, pts, seg, tan, nrm, ln, vnrm, origin, size, nx, ny, bstar
             v = a if bxi == 0.0 else b
             vx, vy = vnrm[v, 0], vnrm[v, 1]
             dist = np.sqrt(dx * dx + dy * dy)
-            sgn = 1.0 if vx * dx + vy * dy >= 0.0 else -1.0
+            sgn = 1.0 if (vopen[v] or vx * dx + vy * dy >= 0.0) else -1.0
             phi = sgn * dist
             if dist > 1e-14 * ln[e]:
                 nx_, ny_ = sgn * dx / dist, sgn * dy / dist
@@ -120,7 +125,8 @@ def detect(x: np.ndarray, cand: np.ndarray, w: Wetted, bins: SegmentBins, depth:
     phi = np.empty(k)
     xc = np.empty((k, 2))
     if k:
-        _detect_kernel(xp, w.points, w.segments, w.tangents, w.normals, w.lengths, w.vertex_normals,
+        vopen = w.open_end if w.open_end is not None else np.zeros(len(w.points), dtype=np.bool_)
+        _detect_kernel(xp, w.points, w.segments, w.tangents, w.normals, w.lengths, w.vertex_normals, vopen,
                        bins.origin, bins.size, bins.nx, bins.ny, bins.bin_start, bins.bin_items,
                        float(depth), seg, xi, nn, phi, xc)
     keep = seg >= 0

@@ -10,6 +10,8 @@ add what detection needs:
   meet there).  In 2D it is the bisector of the two normals, which gives the correct
   inside/outside sign for a point whose nearest feature is that vertex (Bærentzen &
   Aanæs 2005, angle-weighted pseudo-normals; with two segments the angle weights are equal);
+* per point: ``open_end``, True at the two ends of an open polyline (next to a clamped
+  edge, which is not wetted);
 * a uniform bin grid over the segments' bounding boxes inflated by the search radius, in
   CSR form (``bin_start``, ``bin_items``), so that a particle looks only at the segments of
   its own bin.
@@ -34,10 +36,11 @@ class Wetted:
     normals: np.ndarray       # (m,2) outward (dy, -dx)/l
     lengths: np.ndarray       # (m,)
     vertex_normals: np.ndarray  # (n,2) pseudo-normals (zero for points on no segment)
+    open_end: np.ndarray = None  # (n,) bool: on exactly one segment (an end of the polyline)
 
 
 @numba.njit(cache=True)
-def _geometry(pts, seg, t, nrm, ln, vn):
+def _geometry(pts, seg, t, nrm, ln, vn, cnt):
     for e in range(seg.shape[0]):
         a, b = seg[e, 0], seg[e, 1]
         dx, dy = pts[b, 0] - pts[a, 0], pts[b, 1] - pts[a, 1]
@@ -49,6 +52,8 @@ def _geometry(pts, seg, t, nrm, ln, vn):
         nrm[e, 0], nrm[e, 1] = dy / le, -dx / le
         vn[a, 0] += nrm[e, 0]; vn[a, 1] += nrm[e, 1]
         vn[b, 0] += nrm[e, 0]; vn[b, 1] += nrm[e, 1]
+        cnt[a] += 1
+        cnt[b] += 1
     for i in range(vn.shape[0]):
         vl = np.sqrt(vn[i, 0] ** 2 + vn[i, 1] ** 2)
         if vl > 1e-12:
@@ -62,10 +67,11 @@ def wetted(surface) -> Wetted:
     dofs = np.ascontiguousarray(surface.dofs, dtype=np.int64)
     m, n = len(seg), len(pts)
     t, nrm, ln, vn = np.empty((m, 2)), np.empty((m, 2)), np.empty(m), np.zeros((n, 2))
-    _geometry(pts, seg, t, nrm, ln, vn)
+    cnt = np.zeros(n, np.int64)
+    _geometry(pts, seg, t, nrm, ln, vn, cnt)
     if np.any(ln <= 0.0):
         raise ValueError("wetted surface has a segment of zero length")
-    return Wetted(pts, seg, dofs, t, nrm, ln, vn)
+    return Wetted(pts, seg, dofs, t, nrm, ln, vn, cnt == 1)
 
 
 @dataclass

@@ -5,10 +5,20 @@ a change in a function it inlines from another module (the kernel, the equations
 ignored and the stale machine code reused.  So on import the cache of this package is dropped
 whenever any of its sources changed (a hash of all of them is kept next to the cache).
 
-Threads: numba's "workqueue" threading layer is selected (unless NUMBA_THREADING_LAYER is set).
-On this shared 2-core machine the OpenMP layer's spinning barriers collapsed to 1.5 M
-particle-steps/s on 2 threads when another process competed for a core, against 3.2-4.5 M with
-the workqueue layer, measured side by side; it must be chosen before the first parallel call.
+Threads: numba's "omp" threading layer with passive waiting (OMP_WAIT_POLICY=PASSIVE) is
+selected, unless NUMBA_THREADING_LAYER is set.  Measured side by side on this shared 2-core
+machine with another process busy on one core (1 mm column, ms per step, 1 / 2 threads):
+workqueue 4.86 / 2.96 and 4.26 / 3.77, omp passive 4.34 / 2.63 and 3.65 / 3.55, omp with
+libgomp's default spinning 4.43 / 9.57 and 4.05 / 8.59.  A spinning thread holds its core while
+the other thread waits for a CPU behind the foreign process (hence the collapse, which made the
+earlier choice of workqueue); workqueue never spins but hands every parallel region to its
+worker threads, 60-90 us per region here even on 1 thread, against ~1 us (1 thread) and
+~13 us (2 threads) for passive omp.  The wait policy is read by libgomp when it is loaded, so it
+is set here, before the first parallel region; if libgomp is already loaded (dolfinx / PETSc
+imported first) without a wait policy in the environment, workqueue is used instead, and also
+under mpirun with several ranks (omp was measured at 13.6 ms per step there against 3.4 ms with
+workqueue, 2 ranks of one thread; not understood, possibly libgomp's affinity handling).  Both
+layers give bitwise identical results (the kernels never depend on the thread schedule).
 """
 from __future__ import annotations
 
@@ -44,6 +54,33 @@ def _drop_stale_numba_cache() -> None:
 
 _drop_stale_numba_cache()
 
+def _gomp_loaded() -> bool:
+    try:
+        with open("/proc/self/maps") as f:
+            return "libgomp" in f.read()
+    except OSError:
+        return True                          # unknown: assume the worst
+
+
+def _mpi_ranks() -> int:
+    for key in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS"):
+        try:
+            return int(os.environ[key])
+        except (KeyError, ValueError):
+            pass
+    return 1
+
+
+def _choose_threading_layer() -> str:
+    if _mpi_ranks() > 1:
+        return "workqueue"                   # omp measured 4x slower per step under mpirun -n 2
+    if ("OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ
+            and _gomp_loaded()):
+        return "workqueue"                   # libgomp already loaded with its spinning default
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    return "omp"
+
+
 if "NUMBA_THREADING_LAYER" not in os.environ:
     import numba
-    numba.config.THREADING_LAYER = "workqueue"
+    numba.config.THREADING_LAYER = _choose_threading_layer()

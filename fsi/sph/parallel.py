@@ -53,3 +53,4 @@ def counter() -> np.ndarray:
 
 def nchunks(n: int, chunk: int = CHUNK) -> int:
     return (int(n) + chunk - 1) // chunk
+

@@ -28,7 +28,7 @@ from numba import njit, prange
 from fsi.sph.integrate import honour_overwrite_one, kick_drift_one, predict_one
 from fsi.sph.neighbours import cell_of
 from fsi.sph.parallel import CHUNK, fetch_add
-from fsi.sph.walls import MAX_HITS, MAX_IMAGES, maybe_crossing, near_wall, safeguard_one, write_images
+from fsi.sph.walls import MAX_HITS, MAX_IMAGES, safeguard_one, write_images
 
 
 @njit(error_model="numpy", cache=True)
@@ -42,16 +42,36 @@ def _image_box(x, y, vx, vy, rho, seg, adj, R, hits, tx, ty, tvx, tvy, trho, box
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
-def _images_of(i, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx, tvy, trho, nimg, box, c):
-    """Count the images of source i (into nimg[i]) and extend the chunk bounding box box[c]."""
-    x = sx[i]; y = sy[i]
-    box[c, 0] = min(box[c, 0], x); box[c, 1] = min(box[c, 1], y)
-    box[c, 2] = max(box[c, 2], x); box[c, 3] = max(box[c, 3], y)
-    k = 0
-    if near_wall(x, y, seg, R):
-        k = _image_box(x, y, svx[i], svy[i], srho[i], seg, adj, R, hits, tx, ty, tvx, tvy, trho, box, c)
-    nimg[i] = k
-    return k
+def _count_chunk(i0, i1, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx, tvy, trho, fl,
+                 nimg, box, c):
+    """Images and bounding box of sources [i0, i1) (chunk c): a vectorisable pass per segment
+    for the near-wall test and the box, the images only for the flagged sources."""
+    m = i1 - i0
+    for j in range(m):
+        fl[j] = False
+    for s in range(seg.shape[0]):
+        ax = seg[s, 0]; ay = seg[s, 1]; tx_ = seg[s, 4]; ty_ = seg[s, 5]
+        nx = seg[s, 6]; ny = seg[s, 7]; L = seg[s, 8]
+        for j in range(m):
+            rx = sx[i0 + j] - ax; ry = sy[i0 + j] - ay
+            d = rx * nx + ry * ny
+            t = rx * tx_ + ry * ty_
+            fl[j] = fl[j] | ((abs(d) < R) & (t >= 0.0) & (t <= L))
+    x0 = np.inf; y0 = np.inf; x1 = -np.inf; y1 = -np.inf
+    for j in range(m):
+        x0 = min(x0, sx[i0 + j]); x1 = max(x1, sx[i0 + j])
+        y0 = min(y0, sy[i0 + j]); y1 = max(y1, sy[i0 + j])
+    box[c, 0] = x0; box[c, 1] = y0; box[c, 2] = x1; box[c, 3] = y1
+    tot = 0
+    for j in range(m):
+        i = i0 + j
+        k = 0
+        if fl[j]:
+            k = _image_box(sx[i], sy[i], svx[i], svy[i], srho[i], seg, adj, R, hits, tx, ty, tvx, tvy,
+                           trho, box, c)
+        nimg[i] = k
+        tot += k
+    return tot
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
@@ -59,55 +79,71 @@ def advance(x, v, a, rho, drho, xs, p, p_last, rho_last, honour, rho0, b, gamma,
             vh, rhoh, sx, sy, svx, svy, srho, count, adj, R, nimg, box, cnt, nthreads, ctr):
     """Step 1 (module docstring) for the n owned particles; x, vh modified/written in place.
     With ``count``: nimg[i] (images per particle), box[c] (bbox of chunk c's particles and
-    images, must come in as +inf/-inf) and cnt[c] (images of chunk c)."""
+    images) and cnt[c] (images of chunk c).  Each chunk runs as short vectorisable loops."""
     n = x.shape[0]
     nch = (n + CHUNK - 1) // CHUNK
     nseg = seg.shape[0]
     hbuf = np.empty((nthreads, MAX_HITS), np.int64)      # per-thread scratch (see rates.pair_rows)
     tbuf = np.empty((nthreads, 5, MAX_IMAGES))
+    obuf = np.empty((nthreads, 2, CHUNK))
+    fbuf = np.empty((nthreads, CHUNK), np.bool_)
     for t in prange(nthreads):
         hits = hbuf[t]
         tx = tbuf[t, 0]; ty = tbuf[t, 1]; tvx = tbuf[t, 2]; tvy = tbuf[t, 3]; trho = tbuf[t, 4]
+        xo = obuf[t, 0]; yo = obuf[t, 1]; fl = fbuf[t]
         while True:
             c = fetch_add(ctr, 0, 1)
             if c >= nch:
                 break
-            m = 0
-            for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
-                if honour:
+            i0 = c * CHUNK
+            i1 = min(n, i0 + CHUNK)
+            m = i1 - i0
+            if honour:
+                for i in range(i0, i1):
                     honour_overwrite_one(i, p, p_last, rho, rho_last, rho0, b, gamma)
-                x0, y0 = kick_drift_one(i, x, v, a, rho, drho, xs, eps, dt, vh, rhoh)
-                if nseg > 0 and maybe_crossing(x0, y0, x[i, 0], x[i, 1], seg):
-                    qx, qy, ux, uy, hit = safeguard_one(x0, y0, x[i, 0], x[i, 1], vh[i, 0], vh[i, 1],
-                                                        seg, dmin)
-                    x[i, 0] = qx; x[i, 1] = qy; vh[i, 0] = ux; vh[i, 1] = uy
-                wx, wy, rs = predict_one(i, vh, rhoh, a, drho, dt)
-                sx[i] = x[i, 0]; sy[i] = x[i, 1]; svx[i] = wx; svy[i] = wy; srho[i] = rs
-                if count:
-                    m += _images_of(i, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx, tvy,
-                                    trho, nimg, box, c)
+            for j in range(m):
+                xo[j], yo[j] = kick_drift_one(i0 + j, x, v, a, rho, drho, xs, eps, dt, vh, rhoh)
+            if nseg > 0:
+                for j in range(m):
+                    fl[j] = False
+                for s in range(nseg):
+                    ax = seg[s, 0]; ay = seg[s, 1]; nx = seg[s, 6]; ny = seg[s, 7]
+                    for j in range(m):
+                        d0 = nx * (xo[j] - ax) + ny * (yo[j] - ay)
+                        d1 = nx * (x[i0 + j, 0] - ax) + ny * (x[i0 + j, 1] - ay)
+                        fl[j] = fl[j] | (d0 * d1 <= 0.0)
+                for j in range(m):
+                    if fl[j]:
+                        i = i0 + j
+                        qx, qy, ux, uy, hit = safeguard_one(xo[j], yo[j], x[i, 0], x[i, 1], vh[i, 0],
+                                                            vh[i, 1], seg, dmin)
+                        x[i, 0] = qx; x[i, 1] = qy; vh[i, 0] = ux; vh[i, 1] = uy
+            for i in range(i0, i1):
+                sx[i] = x[i, 0]; sy[i] = x[i, 1]
+                svx[i], svy[i], srho[i] = predict_one(i, vh, rhoh, a, drho, dt)
             if count:
-                cnt[c] = m
+                cnt[c] = _count_chunk(i0, i1, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx,
+                                      tvy, trho, fl, nimg, box, c)
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
 def mirror_count(sx, sy, svx, svy, srho, nb, seg, adj, R, nimg, box, cnt, nthreads, ctr):
     """The counting part of :func:`advance` alone, over the nb base sources."""
     nch = (nb + CHUNK - 1) // CHUNK
-    hbuf = np.empty((nthreads, MAX_HITS), np.int64)      # per-thread scratch (see rates.pair_rows)
+    hbuf = np.empty((nthreads, MAX_HITS), np.int64)
     tbuf = np.empty((nthreads, 5, MAX_IMAGES))
+    fbuf = np.empty((nthreads, CHUNK), np.bool_)
     for t in prange(nthreads):
         hits = hbuf[t]
         tx = tbuf[t, 0]; ty = tbuf[t, 1]; tvx = tbuf[t, 2]; tvy = tbuf[t, 3]; trho = tbuf[t, 4]
+        fl = fbuf[t]
         while True:
             c = fetch_add(ctr, 0, 1)
             if c >= nch:
                 break
-            m = 0
-            for i in range(c * CHUNK, min(nb, (c + 1) * CHUNK)):
-                m += _images_of(i, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx, tvy,
-                                trho, nimg, box, c)
-            cnt[c] = m
+            i0 = c * CHUNK
+            cnt[c] = _count_chunk(i0, min(nb, i0 + CHUNK), sx, sy, svx, svy, srho, seg, adj, R, hits,
+                                  tx, ty, tvx, tvy, trho, fl, nimg, box, c)
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)

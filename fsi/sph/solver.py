@@ -171,13 +171,15 @@ class FluidSolver:
         self._scell = np.empty(cap, np.int64)
         self._cap = cap
 
-    def _add_halo(self, n):
+    def _add_halo(self, n, halo=None):
         """MPI: append the halo copies (x, v*, rho* of other ranks' particles within 2h of this
-        slab) after the n owned sources; returns the number of base sources."""
+        slab; exchanged here unless given) after the n owned sources; returns the number of
+        base sources."""
         if self.size == 1:
             return n
-        own = np.column_stack([self._sx[:n], self._sy[:n], self._svx[:n], self._svy[:n], self._srho[:n]])
-        halo = self.decomp.halo(own)
+        if halo is None:
+            own = np.column_stack([self._sx[:n], self._sy[:n], self._svx[:n], self._svy[:n], self._srho[:n]])
+            halo = self.decomp.halo(own)
         nb = n + halo.shape[0]
         self._src_capacity(nb, n)
         for c, name in enumerate(("_sx", "_sy", "_svx", "_svy", "_srho")):
@@ -310,11 +312,16 @@ class FluidSolver:
         t1 = time.perf_counter()
         td["integrate"] += t1 - t_start
         x = self.x
+        halo = None
         if self.size > 1:
             cols = np.column_stack([x, vh, rhoh, self._svx[:n], self._svy[:n], self._srho[:n]])
-            cols, _ = self.decomp.migrate(cols)
-            if self.decomp.rebalance_every and (self.steps + 1) % self.decomp.rebalance_every == 0:
-                if self.decomp.rebalance(cols[:, 0]):
+            rebalance = self.decomp.rebalance_every and (self.steps + 1) % self.decomp.rebalance_every == 0
+            got = None if rebalance else self.decomp.exchange(cols, [0, 1, 5, 6, 7])
+            if got is not None:
+                cols, halo = got
+            else:
+                cols, _ = self.decomp.migrate(cols)
+                if rebalance and self.decomp.rebalance(cols[:, 0]):
                     cols, _ = self.decomp.migrate(cols)
             n = cols.shape[0]
             x = np.ascontiguousarray(cols[:, 0:2]); vh = np.ascontiguousarray(cols[:, 2:4])
@@ -331,7 +338,7 @@ class FluidSolver:
         self._vh, self._rhoh = vh, rhoh
         t2 = time.perf_counter()
         td["migrate"] += t2 - t1
-        nb = self._add_halo(n)
+        nb = self._add_halo(n, halo)
         t3 = time.perf_counter()
         td["halo"] += t3 - t2
         if not count:

@@ -88,6 +88,7 @@ class Coupler:
         self._refresh_next = False
         self._waste = 0.0
         self._refresh_cost = 0.0
+        self._r0_max = 0.0
         self._steps = 0
         self._contacts_total = 0
         self.stats = {"momentum_imbalance": 0.0, "max_penetration": 0.0, "contacts": 0,
@@ -200,7 +201,11 @@ class Coupler:
             fcn, rn = self._residual_norms(r, dofs, ws, lam)
             if it == 0:
                 r0 = rn
-            elif (rn <= self.newton_rtol * max(r0, fcn) or du <= 1e-12 * du0
+                self._r0_max = max(self._r0_max, r0)
+            # force scale: the step's initial residual or the contact force, floored by
+            # 1e-3 × the largest initial residual of the run so far (a step whose predictor
+            # is already nearly exact, r0 ~ round-off, would otherwise chase round-off)
+            elif (rn <= self.newton_rtol * max(r0, fcn, 1e-3 * self._r0_max) or du <= 1e-12 * du0
                   or it == self.newton_maxit):
                 break
             if wood and it >= 1 and rn > 0.1 * rn_prev and rn > 1e-6 * max(r0, fcn) and not need:
@@ -385,9 +390,12 @@ class Coupler:
     # ------------------------------------------------------------------ restart
     def get_state(self):
         return {"steps": np.array([self._steps, self._contacts_total], dtype=np.int64),
+                "r0_max": np.array([self._r0_max]),
                 "prev_points": (self._prev_points if self._prev_points is not None else np.zeros((0, 2)))}
 
     def set_state(self, state):
         self._steps, self._contacts_total = (int(v) for v in state["steps"])
+        if "r0_max" in state:
+            self._r0_max = float(np.asarray(state["r0_max"]).ravel()[0])
         pp = np.asarray(state.get("prev_points", np.zeros((0, 2))))
         self._prev_points = pp if len(pp) else None

@@ -232,9 +232,9 @@ def test_antoci_coarse_no_penetration(tmp_path, gate):
 def test_antoci_one_rank_vs_two(tmp_path):
     """The Antoci gate at 4 mm to t = 0.03 s on 1 rank (Woodbury system) and 2 ranks
     (condensed system, MUMPS; particles of both ranks touch the gate): tip x and y agree
-    within 1e-3 of the tip x excursion (round-off in the SPH sums and the Newton
-    tolerance of 1e-8 grow through the contact; measured differences are reported by the
-    assertion), max_penetration = 0 on both."""
+    within 1e-8 of the tip x excursion (measured 2e-11: round-off of the SPH sums and the
+    two Newton variants, both converged to 1e-8 of the force scale), max_penetration = 0
+    on both."""
     o1, s1 = _antoci(tmp_path, "one", ["run.end_time=0.03"], 1)
     o2, s2 = _antoci(tmp_path, "two", ["run.end_time=0.03"], 2)
     assert s2["ranks"] == 2 and s1["status"] == s2["status"] == "ok"
@@ -245,4 +245,4 @@ def test_antoci_one_rank_vs_two(tmp_path):
     scale = np.abs(d1[:, 1]).max()
     assert scale > 2e-3
     diff = np.abs(d1[:, 1:3] - d2[:, 1:3]).max()
-    assert diff < 1e-3 * scale, diff / scale
+    assert diff < 1e-8 * scale, diff / scale

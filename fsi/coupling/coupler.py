@@ -284,14 +284,15 @@ class Coupler:
         # impulse given to the structure: Δt × (−Ws^T λ) summed over its x and y DOFs
         lam = np.where(active, lam, 0.0)
         ws_full = np.column_stack(((1 - xi)[:, None] * w_dir, xi[:, None] * w_dir))
-        fvec = self._contact_force_vec(r, dofs, ws_full, lam)
-        xd, yd = np.unique(surf.dofs[:, 0]), np.unique(surf.dofs[:, 1])
-        lo, hi = fvec.getOwnershipRange()
-        fa = fvec.getArray(readonly=True)
-        ix, iy = xd[(xd >= lo) & (xd < hi)] - lo, yd[(yd >= lo) & (yd < hi)] - lo
-        imp = np.array([-fa[ix].sum(), -fa[iy].sum()]) * dt
-        fvec.destroy()
-        imp = self.comm.allreduce(imp, op=MPI.SUM)
+        # nodal contact forces of all contacts (replicated on every rank), summed over the
+        # surface's x and y DOFs (each DOF once, clamped ones included)
+        if C:
+            nd = int(max(dofs.max(), surf.dofs.max())) + 1
+            fd = np.bincount(dofs.ravel(), (ws_full * lam[:, None]).ravel(), nd)
+            xd, yd = self._surface_dofs(surf)
+            imp = -dt * np.array([fd[xd].sum(), fd[yd].sum()])
+        else:
+            imp = np.zeros(2)
         pref = float((m * np.sqrt(np.einsum("ij,ij->i", v0, v0))).sum()) if k else 0.0
         pref = self.comm.allreduce(pref, op=MPI.SUM)
         imbalance = update.relative_mismatch(p_fluid, imp, 1e-12 * pref)
@@ -359,6 +360,14 @@ class Coupler:
         self._waste = 0.0
         self._refresh_cost = time.perf_counter() - t
         self.stats["timings"]["solve"] += time.perf_counter() - t
+
+    def _surface_dofs(self, surf):
+        """Unique x and y DOFs of the surface points (cached: the topology is fixed)."""
+        key = id(surf.dofs)
+        if getattr(self, "_sdofs_key", None) != key:
+            self._sdofs = (np.unique(surf.dofs[:, 0]), np.unique(surf.dofs[:, 1]))
+            self._sdofs_key = key
+        return self._sdofs
 
     def _residual_norms(self, r, dofs, ws, lam):
         """(‖Ws^T λ‖, ‖r − Ws^T λ‖) over all ranks (numpy on the owned part of r)."""

@@ -6,7 +6,8 @@ and the first steps), blocks of a fixed number of steps are timed, alternating 1
 threads in one process (the machine is shared, so both see the same background load), and then
 on 2 MPI ranks of one thread each (mpirun, spawned here).  Printed: particle-steps per second
 (median over the repeats, with the range), the speed-up of 2 threads / 2 ranks over 1 thread,
-and the mean number of neighbours per particle (sources within 2h, self and mirrors included).
+and the mean number of neighbours per particle (sources within 2h, self and mirrors included),
+and the time per step of each phase (FluidSolver.timings_detail) on 1 and 2 threads.
 
     python -m fsi.bench sph [--spacings 0.001 0.0005] [--steps 100] [--repeats 5] [--no-mpi]
 """
@@ -57,13 +58,15 @@ def bench_threads(spacing, steps, repeats, warm=20):
     for F, k in ((F1, 1), (F2, 2)):
         numba.set_num_threads(k)
         _time_block(F, warm, dt)
+        for key in F.timings_detail:
+            F.timings_detail[key] = 0.0
     r1, r2 = [], []
     for _ in range(repeats):
         numba.set_num_threads(1)
         r1.append(F1.n_global * nsteps / _time_block(F1, nsteps, dt))
         numba.set_num_threads(2)
         r2.append(F2.n_global * nsteps / _time_block(F2, nsteps, dt))
-    phases = {k: v / (F1.steps) * 1e3 for k, v in F1.timings_detail.items()}
+    phases = [{k: v / (repeats * nsteps) * 1e3 for k, v in F.timings_detail.items()} for F in (F1, F2)]
     return dict(n=F1.n_global, neighbours=F1.mean_neighbours(), steps=nsteps, one=r1, two=r2,
                 phases_ms=phases)
 
@@ -116,8 +119,9 @@ def main_sph(args):
         if mpi:
             line += f"  {_fmt(mpi):>20} {np.median(mpi) / m1:5.2f}"
         print(line, flush=True)
-        print("          1-thread phases (ms/step): " +
-              ", ".join(f"{k} {v:.3f}" for k, v in res["phases_ms"].items()), flush=True)
+        for k, ph in zip((1, 2), res["phases_ms"]):
+            print(f"          {k}-thread phases (ms/step, timed blocks): " +
+                  ", ".join(f"{a} {b:.3f}" for a, b in ph.items()), flush=True)
 
 
 def main(argv=None):

@@ -16,8 +16,12 @@ Nothing here knows any physics.
 """
 from __future__ import annotations
 
+import functools
+import types as pytypes
+
 import numba
 import numpy as np
+from numba import njit
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -54,3 +58,36 @@ def counter() -> np.ndarray:
 def nchunks(n: int, chunk: int = CHUNK) -> int:
     return (int(n) + chunk - 1) // chunk
 
+
+def _twin(fn, suffix):
+    """A copy of a Python function under another qualified name (numba's on-disk cache is
+    keyed on the qualified name, so the twin gets cache entries of its own)."""
+    g = pytypes.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + suffix, fn.__defaults__,
+                             fn.__closure__)
+    g.__qualname__ = fn.__qualname__ + suffix
+    g.__module__ = fn.__module__
+    g.__doc__ = fn.__doc__
+    return g
+
+
+def exact_kernel(**flags):
+    """Decorator for threaded kernels whose last two arguments are (nthreads, counter) and whose
+    results are exact (integers, copies, min/max, IEEE arithmetic without fastmath): compiles
+    the source twice, with ``parallel=True`` and as a plain loop, and runs the plain loop for
+    nthreads == 1.  A parallel region costs 60-90 us with the workqueue layer even on one
+    thread (MPI ranks of one thread).  Only for kernels without fastmath: with it LLVM may
+    round the two builds differently (measured), which would break the bitwise equality of
+    1 and 2 threads."""
+    if flags.get("fastmath"):
+        raise ValueError("exact_kernel: no fastmath")
+
+    def deco(fn):
+        par = njit(parallel=True, **flags)(fn)
+        ser = njit(parallel=False, **flags)(_twin(fn, "_serial"))
+
+        @functools.wraps(fn)
+        def call(*args):
+            return (ser if args[-2] == 1 else par)(*args)
+        call.par, call.ser = par, ser
+        return call
+    return deco

@@ -12,8 +12,6 @@ Pure plumbing (mpi4py, numpy); no physics.  With one rank every call is a no-op.
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 
@@ -96,57 +94,6 @@ class Slabs:
         recv = self._alltoallv(cols[leave], own[leave], cols.shape[1])
         return np.concatenate([cols[~leave], recv]), True
 
-    def exchange(self, cols: np.ndarray, hcols) -> tuple[np.ndarray, np.ndarray] | None:
-        """Migration and halo in one message to each adjacent slab, for the usual case of slabs
-        wider than twice the halo width (the same on every rank, so the choice needs no
-        communication; None otherwise: use migrate, then halo).
-
-        cols (n, k): this rank's particles after the drift, x in column 0; hcols: the columns
-        of the halo payload.  Each rank sends to its left and right neighbour the rows that now
-        belong to that side and copies of the rows it keeps within halo_width of the
-        neighbour's slab (then only adjacent slabs are within halo_width).  A row that left this
-        rank is needed as halo only by this rank and its new owner (a step moves a particle far
-        less than a slab width), so the leavers within halo_width of this slab are kept here as
-        halo.  A row that jumped over a whole slab (a blown-up run) is handed to the neighbour on
-        its side and moves on next step.  Waiting sleeps (see :func:`_wait`), so a rank never
-        holds a shared core while the other rank needs it.  Returns (owned rows: kept rows in
-        their order, then the arrivals from the left and from the right; halo rows: received
-        from the left, from the right, then the kept leavers)."""
-        if self.size == 1:
-            return cols, cols[:0][:, hcols]
-        widths = np.diff(self.cuts)[1:-1]
-        w = self.halo_width
-        if widths.size and widths.min() <= 2.0 * w:
-            return None
-        from mpi4py import MPI
-        k = cols.shape[1]
-        kh = len(hcols)
-        x = cols[:, 0]
-        own = self.owner(x)
-        me = self.rank
-        stay = own == me
-        nbrs = [r for r in (me - 1, me + 1) if 0 <= r < self.size]
-        reqs, bufs = [], []
-        for r in nbrs:
-            lv = cols[(own < me) if r < me else (own > me)]
-            hl = cols[stay & (x >= self.cuts[r] - w) & (x < self.cuts[r + 1] + w)][:, hcols]
-            buf = np.concatenate([[lv.shape[0], hl.shape[0]], lv.ravel(), hl.ravel()])
-            bufs.append(buf)
-            reqs.append(self.comm.Isend([buf, MPI.DOUBLE], dest=r, tag=_TAG))
-        owned, halo = [cols[stay]], []
-        st = MPI.Status()
-        for r in nbrs:
-            _wait(lambda: self.comm.Iprobe(source=r, tag=_TAG, status=st))
-            buf = np.empty(st.Get_count(MPI.DOUBLE))
-            self.comm.Recv([buf, MPI.DOUBLE], source=r, tag=_TAG)
-            nl, nh = int(buf[0]), int(buf[1])
-            owned.append(buf[2:2 + nl * k].reshape(nl, k))
-            halo.append(buf[2 + nl * k:2 + nl * k + nh * kh].reshape(nh, kh))
-        _wait(lambda: MPI.Request.Testall(reqs))
-        left = ~stay & (x >= self.cuts[me] - w) & (x < self.cuts[me + 1] + w)
-        halo.append(cols[left][:, hcols])
-        return np.concatenate(owned), np.concatenate(halo)
-
     def halo(self, cols: np.ndarray) -> np.ndarray:
         """Copies of this rank's particles within halo_width of other ranks' slabs, sent there;
         returns the halo received (rows of cols' layout, x in column 0)."""
@@ -163,19 +110,6 @@ class Slabs:
             dest.append(np.full(sel.size, r, np.int64))
         sel = np.concatenate(rows)
         return self._alltoallv(cols[sel], np.concatenate(dest), cols.shape[1])
-
-
-_TAG = 7301
-
-
-def _wait(done, spin=2e-4, nap=5e-5):
-    """Poll ``done()`` until it is true: busy for ``spin`` seconds, then sleeping ``nap``
-    between polls (a blocking MPI wait busy-polls, which on a shared machine keeps the core
-    from the very rank being waited for)."""
-    t0 = time.perf_counter()
-    while not done():
-        if time.perf_counter() - t0 > spin:
-            time.sleep(nap)
 
 
 def _op(name):

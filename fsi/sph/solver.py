@@ -315,13 +315,11 @@ class FluidSolver:
         halo = None
         if self.size > 1:
             cols = np.column_stack([x, vh, rhoh, self._svx[:n], self._svy[:n], self._srho[:n]])
-            rebalance = self.decomp.rebalance_every and (self.steps + 1) % self.decomp.rebalance_every == 0
-            got = None if rebalance else self.decomp.exchange(cols, [0, 1, 5, 6, 7])
-            if got is not None:
-                cols, halo = got
-            else:
-                cols, _ = self.decomp.migrate(cols)
-                if rebalance and self.decomp.rebalance(cols[:, 0]):
+            # (a one-round migration + halo exchange, point-to-point or by two collectives,
+            # measured slower than this: 2.9-3.4 against 2.3-2.9 ms per step at 1 mm)
+            cols, _ = self.decomp.migrate(cols)
+            if self.decomp.rebalance_every and (self.steps + 1) % self.decomp.rebalance_every == 0:
+                if self.decomp.rebalance(cols[:, 0]):
                     cols, _ = self.decomp.migrate(cols)
             n = cols.shape[0]
             x = np.ascontiguousarray(cols[:, 0:2]); vh = np.ascontiguousarray(cols[:, 2:4])

@@ -1,6 +1,6 @@
 """Cost of one coupled step at the Antoci gate's size, without the real solvers.
 
-    /usr/bin/python3 -m fsi.coupling.bench [--method condensed|nest] [--depth 1e-3]
+    /usr/bin/python3 -m fsi.coupling.bench [--method auto|woodbury|condensed|nest] [--depth 1e-3]
 
 Structure stand-in with the exact sparsity of a 30 × 4 Q2 mesh of the gate (0.079 × 0.005 m,
 61 × 9 nodes, 1098 DOFs; every element couples its 9 nodes), a linear SPD effective
@@ -109,7 +109,7 @@ class ParticlesStandIn:
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--method", default="condensed")
+    ap.add_argument("--method", default="auto")
     ap.add_argument("--factor", default="auto")
     ap.add_argument("--depth", type=float, default=1e-3)
     ap.add_argument("--steps", type=int, default=200)

@@ -70,24 +70,29 @@ def _twin(fn, suffix):
     return g
 
 
-def exact_kernel(**flags):
-    """Decorator for threaded kernels whose last two arguments are (nthreads, counter) and whose
-    results are exact (integers, copies, min/max, IEEE arithmetic without fastmath): compiles
-    the source twice, with ``parallel=True`` and as a plain loop, and runs the plain loop for
-    nthreads == 1.  A parallel region costs 60-90 us with the workqueue layer even on one
-    thread (MPI ranks of one thread).  Only for kernels without fastmath: with it LLVM may
-    round the two builds differently (measured), which would break the bitwise equality of
-    1 and 2 threads."""
-    if flags.get("fastmath"):
-        raise ValueError("exact_kernel: no fastmath")
+def kernel(**flags):
+    """Decorator for the threaded kernels (last two arguments: nthreads, counter): compiles the
+    source twice, with ``parallel=True`` and as a plain loop (a twin with its own cache).
+    ``f(*args, serial=True)`` runs the plain loop.  Each parallel region needs every worker
+    thread to be scheduled once, which under contention can take milliseconds (measured: the
+    light per-particle kernels went from 0.5 to 1.6-2.4 ms per step on 2 threads at 1 mm with
+    two foreign processes busy), so short kernels run serially (see FluidSolver).
+
+    Rule for bitwise reproducibility: with fastmath the two builds may round differently
+    (measured), so ``serial`` must then depend on the data only (e.g. the particle count),
+    never on the number of threads.  Kernels without fastmath (exact: integers, copies,
+    min/max, IEEE arithmetic) may also take the plain loop for nthreads == 1."""
+    exact = not flags.get("fastmath", False)
 
     def deco(fn):
         par = njit(parallel=True, **flags)(fn)
         ser = njit(parallel=False, **flags)(_twin(fn, "_serial"))
 
         @functools.wraps(fn)
-        def call(*args):
-            return (ser if args[-2] == 1 else par)(*args)
+        def call(*args, serial=False):
+            if serial or (exact and args[-2] == 1):
+                return ser(*args)
+            return par(*args)
         call.par, call.ser = par, ser
         return call
     return deco

@@ -27,7 +27,7 @@ from numba import njit, prange
 
 from fsi.sph.integrate import honour_overwrite_one, kick_drift_one, predict_one
 from fsi.sph.neighbours import cell_of
-from fsi.sph.parallel import CHUNK, exact_kernel, fetch_add
+from fsi.sph.parallel import CHUNK, fetch_add, kernel
 from fsi.sph.walls import MAX_HITS, MAX_IMAGES, safeguard_one, write_images
 
 
@@ -74,7 +74,7 @@ def _count_chunk(i0, i1, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx,
     return tot
 
 
-@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
+@kernel(fastmath=True, error_model="numpy", cache=True)
 def advance(x, v, a, rho, drho, xs, p, p_last, rho_last, honour, rho0, b, gamma, eps, dt, seg, dmin,
             vh, rhoh, sx, sy, svx, svy, srho, count, adj, R, nimg, box, cnt, nthreads, ctr):
     """Step 1 (module docstring) for the n owned particles; x, vh modified/written in place.
@@ -126,7 +126,7 @@ def advance(x, v, a, rho, drho, xs, p, p_last, rho_last, honour, rho0, b, gamma,
                                       tvy, trho, fl, nimg, box, c)
 
 
-@exact_kernel(error_model="numpy", cache=True)
+@kernel(error_model="numpy", cache=True)
 def mirror_count(sx, sy, svx, svy, srho, nb, seg, adj, R, nimg, box, cnt, nthreads, ctr):
     """The counting part of :func:`advance` alone, over the nb base sources."""
     nch = (nb + CHUNK - 1) // CHUNK
@@ -146,7 +146,7 @@ def mirror_count(sx, sy, svx, svy, srho, nb, seg, adj, R, nimg, box, cnt, nthrea
                                   tx, ty, tvx, tvy, trho, fl, nimg, box, c)
 
 
-@exact_kernel(error_model="numpy", cache=True)
+@kernel(error_model="numpy", cache=True)
 def place(sx, sy, svx, svy, srho, nb, nimg, moff, seg, adj, R, x0, y0, csx, csy, ncx, ncy, scell,
           nthreads, ctr):
     """Step 2: the images of chunk c's base sources at moff[c], moff[c] + 1, ... (after the nb

@@ -72,6 +72,7 @@ class FluidSolver:
     """
 
     resort_every = 10          # steps between re-sorts of the owned arrays in cell order
+    light_parallel_min = 40_000   # sources from which the light per-particle kernels are threaded
     warn_cfl = 0.5             # in-run check: warn when dt exceeds stable_dt(warn_cfl)
     check_every = 20           # steps between in-run time-step checks
 
@@ -192,7 +193,8 @@ class FluidSolver:
         cnt = np.zeros(nch, np.int64)
         self._src_capacity(nb, nb)
         pipeline.mirror_count(self._sx, self._sy, self._svx, self._svy, self._srho, nb, self.seg, self.adj,
-                              2.0 * self.h, self._nimg, box, cnt, parallel.nthreads(), parallel.counter())
+                              2.0 * self.h, self._nimg, box, cnt, parallel.nthreads(), parallel.counter(),
+                              serial=nb < self.light_parallel_min)
         return box, cnt
 
     def _rates(self, n, nb, box, cnt, kick, dt, vh, rhoh, out):
@@ -217,7 +219,8 @@ class FluidSolver:
             moff[1:] += nb
         T = parallel.nthreads()
         pipeline.place(self._sx, self._sy, self._svx, self._svy, self._srho, nb, self._nimg, moff, self.seg,
-                       self.adj, 2.0 * self.h, *grid.params(), self._scell, T, parallel.counter())
+                       self.adj, 2.0 * self.h, *grid.params(), self._scell, T, parallel.counter(),
+                       serial=ns < self.light_parallel_min)
         t1 = time.perf_counter()
         order, start = neighbours.counting_order(self._scell, ns, grid.ncells)
         t2 = time.perf_counter()
@@ -308,7 +311,7 @@ class FluidSolver:
                          self._rho_last, honour, self.rho0, self.B, self.gamma, self.eps, dt, self.seg,
                          self.dmin, vh, rhoh, self._sx, self._sy, self._svx, self._svy, self._srho,
                          count, self.adj, 2.0 * self.h, self._nimg, box, cnt, parallel.nthreads(),
-                         parallel.counter())
+                         parallel.counter(), serial=n < self.light_parallel_min)   # data-only rule
         t1 = time.perf_counter()
         td["integrate"] += t1 - t_start
         x = self.x

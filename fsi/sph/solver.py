@@ -310,8 +310,8 @@ class FluidSolver:
         pipeline.advance(self.x, self.v, self.a, self.rho, self.drho, self.xs, self.p, self._p_last,
                          self._rho_last, honour, self.rho0, self.B, self.gamma, self.eps, dt, self.seg,
                          self.dmin, vh, rhoh, self._sx, self._sy, self._svx, self._svy, self._srho,
-                         count, self.adj, 2.0 * self.h, self._nimg, box, cnt, parallel.nthreads(),
-                         parallel.counter(), serial=n < self.light_parallel_min)   # data-only rule
+                         count, self.adj, 2.0 * self.h, self._nimg, box, cnt,
+                         parallel.nthreads() if n >= self.light_parallel_min else 1, parallel.counter())
         t1 = time.perf_counter()
         td["integrate"] += t1 - t_start
         x = self.x

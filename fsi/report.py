@@ -419,8 +419,8 @@ def stability_report(args, runs: Path, out: Path, log=print) -> list[str]:
     sp = float(args.study_spacing) * 1e-3
     md = ["## Stability envelope (Antoci set-up, one change at a time)", "",
           f"Spacing {sp * 1e3:g} mm, to t = {args.stability_end} s, 1 rank.", "",
-          "| variant | ran to the end | status / error | max penetration [m] | energy: initial → final [J/m] | damping dissipated [J/m] | viscosity + numerical [J/m] | Newton its / step | wall [s] |",
-          "|---|---|---|---|---|---|---|---|---|"]
+          "| variant | ran to the end | status / error | max penetration [m] | energy: initial → final [J/m] | damping dissipated [J/m] | viscosity + numerical [J/m] | Newton its / step | steps at the Newton cap | wall [s] |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
     for label, spec in stability_specs(sp, float(args.stability_end)):
         s = run(spec, runs, log)
         en = s.get("energy", {})
@@ -428,7 +428,8 @@ def stability_report(args, runs: Path, out: Path, log=print) -> list[str]:
                   f"{s.get('max_penetration', float('nan')):.2g} | "
                   f"{en.get('initial', float('nan')):.4g} → {en.get('final', float('nan')):.4g} | "
                   f"{en.get('damping_dissipated', float('nan')):.3g} | {en.get('other_dissipated', float('nan')):.3g} | "
-                  f"{s.get('newton_iterations_per_step', float('nan')):.2f} | {s.get('wall_seconds', 0):.0f} |")
+                  f"{s.get('newton_iterations_per_step', float('nan')):.2f} | {s.get('newton_capped_steps', '—')} | "
+                  f"{s.get('wall_seconds', 0):.0f} |")
     md.append("")
     return md
 

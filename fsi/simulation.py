@@ -66,6 +66,7 @@ class Simulation:
         self.max_penetration = 0.0
         self.momentum_imbalance = 0.0
         self.newton_total = 0
+        self.newton_capped = 0
         self.stop_requested = False
         self.energy = EnergyLog()
         self.speed_bound = case.run.max_speed or (case.fluid.sound_speed if case.fluid else math.inf)
@@ -124,6 +125,13 @@ class Simulation:
             self.max_penetration = max(self.max_penetration, stats.get("max_penetration", 0.0))
             self.momentum_imbalance = max(self.momentum_imbalance, stats.get("momentum_imbalance", 0.0))
             self.newton_total += stats.get("newton_iterations", 0)
+            if stats.get("newton_iterations", 0) >= getattr(self.coupler, "newton_maxit", math.inf):
+                # the coupled Newton stopped at its cap: accepted (a stiff structure's residual
+                # stagnates at round-off there), counted in summary.json and warned once
+                self.newton_capped += 1
+                if self.newton_capped == 1 and self.rank == 0:
+                    warnings.warn(f"coupled Newton reached its {self.coupler.newton_maxit}-iteration cap "
+                                  f"at t = {t_new:.6g} s (counted as newton_capped_steps)", stacklevel=2)
         elif self.structure is not None:
             info = self.structure.step(dt, t_new)             # structure alone: its own Newton
             self.newton_total += info.get("newton_iterations", 0)
@@ -208,6 +216,7 @@ class Simulation:
             "max_penetration": self.max_penetration,
             "momentum_imbalance": self.momentum_imbalance,
             "newton_iterations_per_step": self.newton_total / max(self.steps, 1),
+            "newton_capped_steps": self.newton_capped,
         }
         s.update(self.timings())
         if self.structure is not None:
@@ -227,7 +236,7 @@ class Simulation:
         meta = {"t": self.t, "steps": self.steps, "n_out": self.n_out, "n_frame": self.n_frame,
                 "dt": self.dt, "probes_bytes": nbytes, "wall": wall, "energy": self.energy.state(),
                 "max_penetration": self.max_penetration, "momentum_imbalance": self.momentum_imbalance,
-                "newton_total": self.newton_total, "ranks": self.size}
+                "newton_total": self.newton_total, "newton_capped": self.newton_capped, "ranks": self.size}
         parts = {}
         if self.fluid is not None:
             parts["fluid"] = self.fluid.get_state()
@@ -247,6 +256,7 @@ class Simulation:
         self.wall_before = meta["wall"]
         self.max_penetration, self.momentum_imbalance = meta["max_penetration"], meta["momentum_imbalance"]
         self.newton_total = meta["newton_total"]
+        self.newton_capped = meta.get("newton_capped", 0)
         self.energy.restore(meta["energy"])
         if self.fluid is not None:
             self.fluid.set_state(parts["fluid"])

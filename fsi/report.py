@@ -200,7 +200,7 @@ def plot_series(results, key: str, out: Path, name: str, ylabel: str, marks=()) 
     return path.name
 
 
-def plot_work_precision(lines: dict[str, list[tuple[float, float]]], out: Path) -> str:
+def plot_work_precision(lines: dict[str, list[tuple[float, float]]], out: Path, ranks: int = 2) -> str:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.5), dpi=110)
     for case, pts in lines.items():
@@ -208,7 +208,7 @@ def plot_work_precision(lines: dict[str, list[tuple[float, float]]], out: Path) 
         if pts:
             w, e = zip(*sorted(pts))
             ax.loglog(w, np.array(e) * 1e3, "o-", label=case)
-    ax.set_xlabel("wall time [s] (2 ranks)")
+    ax.set_xlabel(f"wall time [s] ({ranks} rank{'s' if ranks > 1 else ''})")
     ax.set_ylabel("tip x RMS error [mm]")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
@@ -316,8 +316,8 @@ def validation_report(args, runs: Path, out: Path, log=print) -> list[str]:
     if curves:
         md += ["", f"![long gate]({plot_series(curves, 'tip_x', out, 'long_gate_tip', 'tip x [mm]', [(0.15, 'paper: peak')])})", ""]
 
-    md += ["### Work-precision (error against wall time, 2 ranks)", "",
-           f"![work-precision]({plot_work_precision(wp, out)})", ""]
+    md += [f"### Work-precision (error against wall time, {args.ranks} rank(s))", "",
+           f"![work-precision]({plot_work_precision(wp, out, args.ranks)})", ""]
     return md
 
 

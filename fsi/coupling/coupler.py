@@ -314,7 +314,7 @@ class Coupler:
         self._contacts_total += n_act
         gap = np.einsum("ij,ij->i", n, uacc) - np.einsum("ij,ij->i", cs, UaccD) if C else np.zeros(0)
         self.last = {"lam": lam, "gap": gap, "active": active, "uacc": uacc, "UaccD": UaccD, "v0": v0,
-                     "idx": con.idx, "offset": off, "phi": con.phi, "target": tgt}
+                     "idx": con.idx, "offset": off, "phi": con.phi, "target": tgt, "n": n, "xi": xi}
         self.stats.update(momentum_imbalance=imbalance, max_penetration=pen, contacts=n_act,
                           newton_iterations=newton, active_set_iterations=as_total,
                           contacts_mean=self._contacts_total / self._steps,

@@ -138,6 +138,15 @@ def _plt():
     return plt
 
 
+def _save(fig, out: Path, name: str) -> str:
+    """Write ``OUT/name.png``, close the figure, return the file name for the Markdown."""
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    fig.savefig(out / f"{name}.png")
+    plt.close(fig)
+    return f"{name}.png"
+
+
 def plot_antoci(results, out: Path, name: str) -> str:
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
@@ -154,11 +163,7 @@ def plot_antoci(results, out: Path, name: str) -> str:
         ax.set_ylabel(f"tip {comp} displacement [mm]")
         ax.grid(alpha=0.3)
     axes[1].legend(fontsize=6, loc="lower right")
-    fig.tight_layout()
-    path = out / f"{name}.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path.name
+    return _save(fig, out, name)
 
 
 def plot_obstacle(results, out: Path, name: str = "elastic_obstacle_tip") -> str:
@@ -174,11 +179,7 @@ def plot_obstacle(results, out: Path, name: str = "elastic_obstacle_tip") -> str
     ax.set_ylabel("tip x displacement [mm]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = out / f"{name}.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path.name
+    return _save(fig, out, name)
 
 
 def plot_series(results, key: str, out: Path, name: str, ylabel: str, marks=()) -> str:
@@ -193,11 +194,7 @@ def plot_series(results, key: str, out: Path, name: str, ylabel: str, marks=()) 
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = out / f"{name}.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path.name
+    return _save(fig, out, name)
 
 
 def plot_work_precision(lines: dict[str, list[tuple[float, float]]], out: Path, ranks: int = 2) -> str:
@@ -213,11 +210,7 @@ def plot_work_precision(lines: dict[str, list[tuple[float, float]]], out: Path, 
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     ax.set_title("work-precision")
-    fig.tight_layout()
-    path = out / "work_precision.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path.name
+    return _save(fig, out, "work_precision")
 
 
 # ---------------------------------------------------------------------------- reports
@@ -368,10 +361,7 @@ def studies_report(args, runs: Path, out: Path, log=print) -> list[str]:
         ax.set_ylabel("seconds for 2000 steps")
         ax2.set_ylabel("mean particles in the layer")
         ax.legend(loc="upper left", fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / "cost_vs_depth.png")
-        plt.close(fig)
-        md += ["", "![cost vs |d|](cost_vs_depth.png)", ""]
+        md += ["", f"![cost vs |d|]({_save(fig, out, 'cost_vs_depth')})", ""]
     return md
 
 

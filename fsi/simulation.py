@@ -204,6 +204,8 @@ class Simulation:
         return out
 
     def summary(self, status: str, wall: float, error: str | None = None) -> dict:
+        """The summary.json fields.  Collective: every rank must call it (the structure's
+        natural frequencies, computed on first use, and the energies need all ranks)."""
         s = {
             "status": status,
             "steps": self.steps,
@@ -304,8 +306,9 @@ class Simulation:
                     stop = self.comm.allreduce(int(self.stop_requested), op=_max_op())
                     if due or stop:
                         self.save_checkpoint(probes, wall())
+                        running = self.summary("running", wall())     # collective (see summary)
                         if root:
-                            write_summary(summary_path, self.summary("running", wall()))
+                            write_summary(summary_path, running)
                         last_ckpt_wall, last_ckpt_step = time.perf_counter(), self.steps
                     if stop:
                         status, error = "interrupted", f"stopped by the user at t = {self.t:.6g} s; resume with --resume"

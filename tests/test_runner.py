@@ -166,3 +166,15 @@ def test_outputs_follow_the_contract(tmp_path):
     import tomllib
     again = tomllib.loads((out / "case.toml").read_text())
     assert again["fluid"]["spacing"] == 0.005       # the case as run, override applied
+
+
+def test_two_rank_coupled_checkpoint_summary_is_collective(tmp_path):
+    """Regression: a checkpoint's 'running' summary asked for the structure's natural
+    frequencies on rank 0 only (uncached when zeta = 0): a collective on one rank, a hang."""
+    out = tmp_path / "run"
+    r = run_fsi([CASES / "elastic_obstacle.toml", "--out", out, *_sets(
+        ["fluid.spacing=0.008", "structure.geometry.cells=[1, 8]", "run.end_time=0.02",
+         "run.checkpoint_every=50", "structure.damping_ratio=0.0"])], nprocs=2, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "ok" and s["ranks"] == 2 and len(s["natural_frequencies_hz"]) == 2

@@ -43,53 +43,6 @@ def honour_overwrites(p, p_last, rho, rho_last, rho0, b, gamma):
             rho[i] = tait_density(p[i], rho0, b, gamma)
 
 
-@njit(fastmath=True, error_model="numpy", cache=True)
-def kick_drift(x, v, a, rho, drho, xs, eps, dt, xold, vh, rhoh):
-    """First kick and drift: vh = v + dt/2 a, rhoh = rho + dt/2 drho, xold = x,
-    x += dt (vh + eps xs) (x modified in place)."""
-    hdt = 0.5 * dt
-    for i in range(x.shape[0]):
-        xold[i, 0] = x[i, 0]; xold[i, 1] = x[i, 1]
-        vh[i, 0] = v[i, 0] + hdt * a[i, 0]
-        vh[i, 1] = v[i, 1] + hdt * a[i, 1]
-        rhoh[i] = rho[i] + hdt * drho[i]
-        x[i, 0] += dt * (vh[i, 0] + eps * xs[i, 0])
-        x[i, 1] += dt * (vh[i, 1] + eps * xs[i, 1])
-
-
-@njit(fastmath=True, error_model="numpy", cache=True)
-def predict(vh, rhoh, a, drho, dt, vx, vy, rhos):
-    """Predicted v*, rho* at t + dt (for the rate evaluation): vh + dt/2 a, rhoh + dt/2 drho."""
-    hdt = 0.5 * dt
-    for i in range(vh.shape[0]):
-        vx[i] = vh[i, 0] + hdt * a[i, 0]
-        vy[i] = vh[i, 1] + hdt * a[i, 1]
-        rhos[i] = rhoh[i] + hdt * drho[i]
-
-
-@njit(fastmath=True, error_model="numpy", cache=True)
-def final_kick(vh, rhoh, ax, ay, drho_new, xsx, xsy, gx, gy, dt, rho0, b, gamma,
-               v, a, rho, drho, p, xs, p_last, rho_last):
-    """Second kick with the new rates (ax, ay without gravity): a = (ax + gx, ay + gy),
-    v = vh + dt/2 a, rho = rhoh + dt/2 drho, P = Tait(rho); stores the XSPH sums and copies
-    of p and rho (to detect overwrites before the next step)."""
-    hdt = 0.5 * dt
-    for i in range(vh.shape[0]):
-        xs[i, 0] = xsx[i]; xs[i, 1] = xsy[i]
-        a[i, 0] = ax[i] + gx
-        a[i, 1] = ay[i] + gy
-        v[i, 0] = vh[i, 0] + hdt * a[i, 0]
-        v[i, 1] = vh[i, 1] + hdt * a[i, 1]
-        drho[i] = drho_new[i]
-        rho[i] = rhoh[i] + hdt * drho_new[i]
-        p[i] = tait_pressure(rho[i], rho0, b, gamma)
-        p_last[i] = p[i]
-        rho_last[i] = rho[i]
-
-
-# Per-particle forms of the loops above (the same arithmetic), inlined into the threaded step
-# kernels of :mod:`fsi.sph.pipeline` and :mod:`fsi.sph.rates` (a call with a dozen array
-# arguments costs more than the update itself).
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
 def honour_overwrite_one(i, p, p_last, rho, rho_last, rho0, b, gamma):
     if p[i] != p_last[i] and rho[i] == rho_last[i]:
@@ -98,7 +51,7 @@ def honour_overwrite_one(i, p, p_last, rho, rho_last, rho0, b, gamma):
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
 def kick_drift_one(i, x, v, a, rho, drho, xs, eps, dt, vh, rhoh):
-    """:func:`kick_drift` of particle i; returns its old position."""
+    """Kick and drift of particle i (module docstring); returns its old position."""
     hdt = 0.5 * dt
     x0 = x[i, 0]; y0 = x[i, 1]
     vh[i, 0] = v[i, 0] + hdt * a[i, 0]
@@ -111,7 +64,7 @@ def kick_drift_one(i, x, v, a, rho, drho, xs, eps, dt, vh, rhoh):
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
 def predict_one(i, vh, rhoh, a, drho, dt):
-    """:func:`predict` of particle i: returns (v*_x, v*_y, rho*)."""
+    """The predicted state of particle i (module docstring): returns (v*_x, v*_y, rho*)."""
     hdt = 0.5 * dt
     return vh[i, 0] + hdt * a[i, 0], vh[i, 1] + hdt * a[i, 1], rhoh[i] + hdt * drho[i]
 
@@ -119,7 +72,7 @@ def predict_one(i, vh, rhoh, a, drho, dt):
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
 def final_kick_one(i, vh, rhoh, a_x, a_y, d_r, s_x, s_y, gx, gy, dt, rho0, b, gamma,
                    v, a, rho, drho, p, xs, p_last, rho_last):
-    """:func:`final_kick` of particle i, given its new rates (a_x, a_y without gravity)."""
+    """The final kick of particle i, given its new rates (a_x, a_y without gravity)."""
     hdt = 0.5 * dt
     xs[i, 0] = s_x; xs[i, 1] = s_y
     a[i, 0] = a_x + gx

@@ -16,60 +16,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from fsi.sph.equations import (artificial_viscosity, artificial_viscosity_inv, continuity_term, momentum_term,
+from fsi.sph.equations import (artificial_viscosity_inv, continuity_term, momentum_term,
                                sound_speed, tait_pressure, xsph_weight)
 from fsi.sph.kernel import f_of_q, f_of_q_inv, w_of_q
 from fsi.sph.integrate import final_kick_one
-from fsi.sph.neighbours import cell_of
 from fsi.sph.parallel import fetch_add
 
 PAD = 16         # vector width x unroll of the pair loop (8 doubles x 2 on AVX-512)
-
-
-@njit(fastmath=True, error_model="numpy", cache=True)
-def build_sources(bx, by, bvx, bvy, brho, nreal, mx, my, mvx, mvy, mrho,
-                  x0, y0, csx, csy, ncx, ncy, rho0, b, c0, gamma):
-    """Counting-sort the base particles (owned first, nreal of them, then halo copies) and the
-    mirror particles by cell.  Returns the sorted arrays (x, y, vx, vy, rho, P/rho^2, c, orig)
-    and cell_start, and pos (base index -> sorted position); orig[k] is the owned index, -1 for a
-    halo particle, -2 for a mirror particle."""
-    nb = bx.shape[0]
-    nm = mx.shape[0]
-    n = nb + nm
-    ncells = ncx * ncy
-    cell = np.empty(n, np.int64)
-    for i in range(n):
-        if i < nb:
-            cell[i] = cell_of(bx[i], by[i], x0, y0, csx, csy, ncx, ncy)
-        else:
-            cell[i] = cell_of(mx[i - nb], my[i - nb], x0, y0, csx, csy, ncx, ncy)
-    start = np.zeros(ncells + 1, np.int64)
-    for i in range(n):
-        start[cell[i] + 1] += 1
-    for c in range(ncells):
-        start[c + 1] += start[c]
-    pos = np.empty(n, np.int64)
-    fill = start[:-1].copy()
-    for i in range(n):
-        c = cell[i]
-        pos[i] = fill[c]
-        fill[c] += 1
-    sx = np.empty(n); sy = np.empty(n); svx = np.empty(n); svy = np.empty(n)
-    srho = np.empty(n); spr = np.empty(n); sc = np.empty(n)
-    sorig = np.empty(n, np.int64)
-    for i in range(n):
-        k = pos[i]
-        if i < nb:
-            sx[k] = bx[i]; sy[k] = by[i]; svx[k] = bvx[i]; svy[k] = bvy[i]; r = brho[i]
-            sorig[k] = i if i < nreal else -1
-        else:
-            j = i - nb
-            sx[k] = mx[j]; sy[k] = my[j]; svx[k] = mvx[j]; svy[k] = mvy[j]; r = mrho[j]
-            sorig[k] = -2
-        srho[k] = r
-        spr[k] = tait_pressure(r, rho0, b, gamma) / (r * r)
-        sc[k] = sound_speed(r, rho0, c0, gamma)
-    return sx, sy, svx, svy, srho, spr, sc, sorig, start, pos
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
@@ -112,74 +65,9 @@ def _row_sums(sx, sy, svx, svy, srho, spr, sc, j0, j1, xi, yi, vxi, vyi, rhoi, p
     return a_x, a_y, d_r, s_x, s_y
 
 
-@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def compute_rates(sx, sy, svx, svy, srho, spr, sc, sorig, start, x0, y0, csx, csy, ncx, ncy,
-                  h, m, alpha, beta, ax, ay, drho, xsx, xsy):
-    """Rates of the owned particles (sorig >= 0), written at their owned index:
-    ax, ay = dv/dt without gravity (Eq. 6-9), drho = drho/dt (Eq. 5), xsx, xsy = the XSPH sum
-    sum_j m_j/rhobar (v_j - v_i) W_ij (Eq. 10, not yet multiplied by eps).
-
-    Cells are csx = h wide and csy = 2h high.  For each cell row cy (one thread per row) the
-    sources of rows cy-1..cy+1 are copied once into packed buffers *column by column*, so that
-    the sources of the 5 columns around any cell of the row (all that lie within 2h of it) are
-    one contiguous range.  Every owned particle of the cell sums over that range, extended to
-    a multiple of PAD with the next sources of the buffer (two or more columns away, so beyond
-    the support: exact zeros) or far-away dummies: one long, remainder-free vectorised loop
-    (_row_sums) per particle."""
-    invh = 1.0 / h
-    ad = 15.0 / (7.0 * math.pi * h * h)
-    ad_h2 = ad * invh * invh
-    eta2 = 0.001 * h * h
-    nc = int(math.ceil(2.0 * h / csx - 1e-12))      # columns each side (2 for csx = h)
-    nr = int(math.ceil(2.0 * h / csy - 1e-12))      # rows each side (1 for csy = 2h)
-    far = 1.0e6 * (1.0 + abs(x0) + abs(y0) + ncx * csx + ncy * csy)
-    for cy in prange(ncy):
-        row0 = cy * ncx
-        nown = 0
-        for k in range(start[row0], start[row0 + ncx]):
-            if sorig[k] >= 0:
-                nown += 1
-        if nown == 0:
-            continue
-        r0 = max(cy - nr, 0)
-        r1 = min(cy + nr, ncy - 1)
-        nb = start[(r1 + 1) * ncx] - start[r0 * ncx]
-        cap = nb + PAD
-        bx = np.empty(cap); by = np.empty(cap); bvx = np.empty(cap); bvy = np.empty(cap)
-        brho = np.empty(cap); bpr = np.empty(cap); bc = np.empty(cap)
-        col = np.empty(ncx + 1, np.int64)
-        L = 0
-        for ix in range(ncx):
-            col[ix] = L
-            for r in range(r0, r1 + 1):
-                c = r * ncx + ix
-                for j in range(start[c], start[c + 1]):
-                    bx[L] = sx[j]; by[L] = sy[j]; bvx[L] = svx[j]; bvy[L] = svy[j]
-                    brho[L] = srho[j]; bpr[L] = spr[j]; bc[L] = sc[j]
-                    L += 1
-        col[ncx] = L
-        for j in range(L, cap):
-            bx[j] = far; by[j] = far; bvx[j] = 0.0; bvy[j] = 0.0
-            brho[j] = 1.0; bpr[j] = 0.0; bc[j] = 0.0
-        for ix in range(ncx):
-            c = row0 + ix
-            lo = col[max(ix - nc, 0)]
-            hi = col[min(ix + nc, ncx - 1) + 1]
-            hi = lo + ((hi - lo + PAD - 1) // PAD) * PAD
-            for k in range(start[c], start[c + 1]):
-                i = sorig[k]
-                if i < 0:
-                    continue
-                a_x, a_y, d_r, s_x, s_y = _row_sums(bx, by, bvx, bvy, brho, bpr, bc, lo, hi,
-                                                    sx[k], sy[k], svx[k], svy[k], srho[k],
-                                                    spr[k], sc[k], invh, ad, ad_h2, h, eta2,
-                                                    alpha, beta, m)
-                ax[i] = a_x; ay[i] = a_y; drho[i] = d_r; xsx[i] = s_x; xsy[i] = s_y
-
-
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
 def _eos(r, rho0, b, c0, gamma):
-    """P/rho^2 (Eq. 11) and c of a source of density r (as in :func:`build_sources`)."""
+    """P/rho^2 (Eq. 11) and c of a source of density r ."""
     return tait_pressure(r, rho0, b, gamma) / (r * r), sound_speed(r, rho0, c0, gamma)
 
 
@@ -187,9 +75,16 @@ def _eos(r, rho0, b, c0, gamma):
 def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, x0, y0, csx, csy, ncx, ncy,
               h, m, alpha, beta, rho0, b, c0, gamma, kick, dt, gx, gy, vh, rhoh,
               v, a, rho, drho, p, xs, p_last, rho_last, nthreads, ctr):
-    """The pair loop of :func:`compute_rates` on unsorted sources: the sources of cell c are
-    order[start[c]:start[c+1]] (a stable counting sort, so the same sequence as the sorted
-    arrays of :func:`build_sources`), and the source index of an owned particle is its owned
+    """The pair loop: rates of the owned particles (Eq. 5-10) and the final kick.
+
+    Cells are csx = h wide and csy = 2h high.  For each cell row (one thread per row) the
+    sources of the rows around it are copied once into packed buffers *column by column*, so
+    that the sources of the 5 columns around any cell of the row (all that lie within 2h of it)
+    are one contiguous range.  Every owned particle of the cell sums over that range, extended
+    to a multiple of PAD with the next sources of the buffer (two or more columns away, so
+    beyond the support: exact zeros) or far-away dummies: one long, remainder-free vectorised
+    loop (_row_sums) per particle.  The sources of cell c are order[start[c]:start[c+1]]
+    (a stable counting sort), and the source index of an owned particle is its owned
     index (owned sources first, nreal of them).  P/rho^2 and c are computed while the row
     buffers are packed.  Rows are taken dynamically by the threads (:mod:`fsi.sph.parallel`);
     each thread packs into its own buffers.
@@ -272,7 +167,7 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, x0, y0, csx, csy, ncx
 
 @njit(fastmath=True, error_model="numpy", cache=True)
 def sorted_sources(sx, sy, svx, svy, srho, order, nreal, nb, rho0, b, c0, gamma):
-    """The sources in cell order (as :func:`build_sources` returns them, without start):
+    """The sources in cell order :
     x, y, vx, vy, rho, P/rho^2, c, orig (owned index, -1 halo, -2 mirror) and pos (source ->
     sorted position); for :func:`sph_gradient` and :func:`count_neighbours`."""
     n = order.shape[0]

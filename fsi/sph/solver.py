@@ -68,7 +68,7 @@ class FluidSolver:
     Parameters: fluid (FluidConfig), walls (list of Wall polylines), gravity (gx, gy), comm
     (an mpi4py communicator or None), threads (numba threads per rank; 0: the cores of the node
     shared among its ranks).  The pair-loop cells are h wide and 2h high (see
-    :func:`fsi.sph.rates.compute_rates`; the measured optimum).
+    :func:`fsi.sph.rates.pair_rows`; the measured optimum).
     """
 
     resort_every = 10          # steps between re-sorts of the owned arrays in cell order
@@ -92,7 +92,7 @@ class FluidSolver:
         self.alpha, self.beta, self.eps = float(fluid.alpha), float(fluid.beta), float(fluid.xsph)
         self.g = np.array([float(gravity[0]), float(gravity[1])])
         self.seg, self.adj = wallmod.segments(walls)
-        self.csx, self.csy = self.h, 2.0 * self.h      # pair-loop cells (rates.compute_rates)
+        self.csx, self.csy = self.h, 2.0 * self.h      # pair-loop cells (rates.pair_rows)
         self.dmin = 1e-3 * self.dx
         self.decomp = decomposition.Slabs(self.comm, halo_width=2.0 * self.h * 1.0001)
         self.steps = 0

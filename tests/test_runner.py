@@ -70,7 +70,8 @@ def test_resume_after_sigkill_matches_uninterrupted_run(tmp_path, kind):
     partial = _probes(cut / "probes.csv")
     assert len(partial) < len(ref), "the run finished before it was killed"
     r = run_fsi(["--resume", cut])
-    assert r.returncode == 0, r.stderr
+    summary = (cut / "summary.json").read_text() if (cut / "summary.json").is_file() else "no summary.json"
+    assert r.returncode == 0, f"stderr: {r.stderr!r}\nstdout: {r.stdout!r}\nsummary: {summary}"
     got = _probes(cut / "probes.csv")
     assert got.shape == ref.shape
     # the same arithmetic in the same order: equal to round-off (1e-9 relative to the signal)

@@ -128,7 +128,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m fsi.bench")
     sub = p.add_subparsers(dest="what", required=True)
     s = sub.add_parser("sph", help="the SPH fluid: 1 thread, 2 threads, 2 MPI ranks")
-    s.add_argument("--spacings", type=float, nargs="+", default=[0.001, 0.0005])
+    s.add_argument("--spacings", type=float, nargs="+", default=[0.001, 0.0005],
+                   help="particle spacings in metres (the column is 0.1 m wide)")
     s.add_argument("--steps", type=int, default=100,
                    help="steps per timed block at 1 mm (scaled by spacing^2 at other spacings)")
     s.add_argument("--repeats", type=int, default=5)
@@ -139,6 +140,10 @@ def main(argv=None):
     w.add_argument("--repeats", type=int, required=True)
     a = p.parse_args(argv)
     if a.what == "sph":
+        for dx in a.spacings:
+            if not 0.0 < dx <= 0.01:
+                p.error(f"--spacings {dx:g}: expected a spacing in metres in (0, 0.01] "
+                        "(the column is 0.1 m wide; 1 mm is 0.001)")
         main_sph(a)
     else:
         worker(a.spacing, a.steps, a.repeats)

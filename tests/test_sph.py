@@ -303,3 +303,25 @@ def test_runner_hydrostatic_case(tmp_path):
         assert abs(float(row["p_bottom"]) - 968.7) < 0.02 * 968.7, row
         assert abs(float(row["p_mid"]) - 490.5) < 0.02 * 490.5, row
         assert abs(float(row["level"]) - 0.1) < 0.00125, row
+
+
+def test_thread_choice_measures_both_and_keeps_probing():
+    """parallel.ThreadChoice: each count is measured before a choice; then the faster is used,
+    the other every probe_every-th step; a change of speed moves the choice."""
+    from fsi.sph.parallel import ThreadChoice
+    c = ThreadChoice(probe_every=4, decay=0.5)
+    assert c.pick(1) == 1                              # one thread: nothing to choose
+    cost = {1: 3.0, 2: 2.0}
+    picks = []
+    for _ in range(40):
+        k = c.pick(2)
+        picks.append(k)
+        c.record(k, cost[k])
+    assert picks[:2] == [1, 2]
+    assert picks[2:].count(2) == 28 and picks[2:].count(1) == 10   # probes: calls 4, 8, .., 40
+    cost = {1: 3.0, 2: 4.0}                            # the second core gets busy
+    for _ in range(20):
+        k = c.pick(2)
+        c.record(k, cost[k])
+    assert c.pick(2) == 1 or c.calls % c.probe_every == 0
+    assert c.avg[2] > c.avg[1]

@@ -50,6 +50,11 @@ def nthreads() -> int:
     return int(numba.get_num_threads())
 
 
+def set_threads(k: int) -> None:
+    """Threads of the parallel kernels called next from this Python thread."""
+    numba.set_num_threads(int(k))
+
+
 def counter() -> np.ndarray:
     """A fresh shared chunk counter (pass one per kernel call)."""
     return np.zeros(1, np.int64)
@@ -76,7 +81,8 @@ def kernel(**flags):
     ``f(*args, serial=True)`` runs the plain loop.  Each parallel region needs every worker
     thread to be scheduled once, which under contention can take milliseconds (measured: the
     light per-particle kernels went from 0.5 to 1.6-2.4 ms per step on 2 threads at 1 mm with
-    two foreign processes busy), so short kernels run serially (see FluidSolver).
+    two foreign processes busy); FluidSolver then runs whole steps on one thread
+    (:class:`ThreadChoice`).
 
     Rule for bitwise reproducibility: with fastmath the two builds may round differently
     (measured), so ``serial`` must then depend on the data only (e.g. the particle count),
@@ -96,3 +102,40 @@ def kernel(**flags):
         call.par, call.ser = par, ser
         return call
     return deco
+
+
+class ThreadChoice:
+    """Whether to run a step on 1 thread or on all, chosen by measurement.
+
+    A parallel region needs every worker thread to be scheduled.  On a quiet machine the step
+    runs 1.5-1.8x faster on 2 threads; when another process holds a core, the worker waits
+    behind it and 2 threads are slower than 1 (measured at 1 mm with one busy foreign process:
+    3.58 against 3.13 ms per step).  Neither fixed choice is right on a shared machine, so each
+    step runs on the count whose exponentially averaged time per step (weight ``decay`` for
+    the newest measurement) is lower, and every ``probe_every``-th step on the other count to
+    keep its average current.  The choice changes timing only: every kernel is
+    chunk-deterministic (this module's docstring) and the fastmath ones always run their
+    parallel build, so results are bitwise the same.
+    """
+    def __init__(self, probe_every: int = 16, decay: float = 0.25):
+        self.probe_every = int(probe_every)
+        self.decay = float(decay)
+        self.avg = {}
+        self.calls = 0
+
+    def pick(self, T: int) -> int:
+        """Thread count for this step, out of 1 and T."""
+        if T <= 1:
+            return 1
+        self.calls += 1
+        for k in (1, T):                    # measure both before choosing
+            if k not in self.avg:
+                return k
+        best = min((1, T), key=lambda k: self.avg[k])
+        if self.calls % self.probe_every == 0:
+            return T if best == 1 else 1
+        return best
+
+    def record(self, k: int, seconds: float) -> None:
+        old = self.avg.get(k)
+        self.avg[k] = seconds if old is None else old + self.decay * (seconds - old)

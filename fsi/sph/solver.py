@@ -72,7 +72,6 @@ class FluidSolver:
     """
 
     resort_every = 10          # steps between re-sorts of the owned arrays in cell order
-    light_parallel_min = 40_000   # sources from which the light per-particle kernels are threaded
     warn_cfl = 0.5             # in-run check: warn when dt exceeds stable_dt(warn_cfl)
     check_every = 20           # steps between in-run time-step checks
 
@@ -98,6 +97,7 @@ class FluidSolver:
         self.steps = 0
         self.frames_written = 0
         self._t_sph = 0.0
+        self._choice = parallel.ThreadChoice()   # threads per step: 1 or all, by timing
         self.timings_detail = {"integrate": 0.0, "migrate": 0.0, "halo": 0.0, "mirrors": 0.0,
                                "sort": 0.0, "rates": 0.0}
         self._cap = 0                          # capacity of the source arrays (owned, halo, mirrors)
@@ -193,8 +193,7 @@ class FluidSolver:
         cnt = np.zeros(nch, np.int64)
         self._src_capacity(nb, nb)
         pipeline.mirror_count(self._sx, self._sy, self._svx, self._svy, self._srho, nb, self.seg, self.adj,
-                              2.0 * self.h, self._nimg, box, cnt, parallel.nthreads(), parallel.counter(),
-                              serial=nb < self.light_parallel_min)
+                              2.0 * self.h, self._nimg, box, cnt, parallel.nthreads(), parallel.counter())
         return box, cnt
 
     def _rates(self, n, nb, box, cnt, kick, dt, vh, rhoh, out):
@@ -219,8 +218,8 @@ class FluidSolver:
             moff[1:] += nb
         T = parallel.nthreads()
         pipeline.place(self._sx, self._sy, self._svx, self._svy, self._srho, nb, self._nimg, moff, self.seg,
-                       self.adj, 2.0 * self.h, *grid.params(), self._scell, T, parallel.counter(),
-                       serial=ns < self.light_parallel_min)
+                       self.adj, 2.0 * self.h, *grid.params(), self._scell, parallel.nthreads(),
+                       parallel.counter())
         t1 = time.perf_counter()
         order, start = neighbours.counting_order(self._scell, ns, grid.ncells)
         t2 = time.perf_counter()
@@ -289,7 +288,24 @@ class FluidSolver:
                               f"the run may blow up", RuntimeWarning, stacklevel=3)
 
     def step(self, dt: float) -> None:
-        """One leap-frog step t -> t + dt (collective)."""
+        """One leap-frog step t -> t + dt (collective), on 1 thread or on all of this rank's
+        (parallel.ThreadChoice: whichever has recently been faster; results are bitwise the
+        same either way, since every kernel is chunk-deterministic and the fastmath kernels
+        always run their parallel build)."""
+        T = parallel.nthreads()
+        k = self._choice.pick(T)
+        if k != T:
+            parallel.set_threads(k)
+        try:
+            t_start = time.perf_counter()
+            resort = self._step(dt)
+            if not resort:               # (a re-sort step does extra work: not comparable)
+                self._choice.record(k, time.perf_counter() - t_start)
+        finally:
+            if k != T:
+                parallel.set_threads(T)
+
+    def _step(self, dt: float) -> bool:
         t_start = time.perf_counter()
         td = self.timings_detail
         dt = float(dt)
@@ -311,7 +327,7 @@ class FluidSolver:
                          self._rho_last, honour, self.rho0, self.B, self.gamma, self.eps, dt, self.seg,
                          self.dmin, vh, rhoh, self._sx, self._sy, self._svx, self._svy, self._srho,
                          count, self.adj, 2.0 * self.h, self._nimg, box, cnt,
-                         parallel.nthreads() if n >= self.light_parallel_min else 1, parallel.counter())
+                         parallel.nthreads(), parallel.counter())
         t1 = time.perf_counter()
         td["integrate"] += t1 - t_start
         x = self.x
@@ -354,6 +370,7 @@ class FluidSolver:
                     (self.v, self.a, self.rho, self.drho, self.p, self.xs, self._p_last, self._rho_last))
         self.steps += 1
         self._t_sph += time.perf_counter() - t_start
+        return resort
 
     # ------------------------------------------------------------------ coupling helpers
     def neighbours_near(self, points, radius) -> np.ndarray:

@@ -154,7 +154,7 @@ class Simulation:
                          f"at x = ({self.fluid.x[i, 0]:.4g}, {self.fluid.x[i, 1]:.4g})")
         if self.structure is not None and not bad and not np.isfinite(self.structure.u.x.array).all():
             bad, where = 2.0, "NaN in the structure's displacement"
-        flag = self.comm.allreduce(bad, op=_max_op())
+        flag = bad if self.size == 1 else self.comm.allreduce(bad, op=_max_op())
         if flag > 0:
             msgs = self.comm.allgather(where)
             raise RunFailure(next(m for m in msgs if m), time=self.t)
@@ -201,6 +201,9 @@ class Simulation:
         if self.coupler is not None:
             ct = self.coupler.stats.get("timings", {})
             out["coupling_seconds"] = float(ct.get("coupling", 0.0))
+            ph = self.coupler.stats.get("phases")
+            if ph:
+                out["coupling_phases_seconds"] = {k: float(v) for k, v in ph.items()}
         return out
 
     def summary(self, status: str, wall: float, error: str | None = None) -> dict:

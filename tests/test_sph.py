@@ -87,6 +87,16 @@ def test_neighbours_near_and_gradient():
         sel = np.nonzero((np.abs(F.x[:, 0] - 0.05) < 0.02) & rows)[0]
         assert sel.size >= 5
         assert np.allclose(F.gradient(sel, "p")[:, 1], -1000.0 * G, rtol=0.03)
+    # after steps (the evaluation's cell list is reused) and after moving particles (rebuilt)
+    pts = np.array([[0.05, 0.05], [0.099, 0.003], [0.2, 0.2], [-0.01, 0.05]])
+    for move in (False, True):
+        F.step(F.stable_dt(0.25))
+        if move:
+            F.x[::7] += 0.004
+        d = np.linalg.norm(F.x[:, None, :] - pts[None, :, :], axis=2)
+        for radius in (0.002, 0.012):
+            want = np.nonzero((d <= radius).any(axis=1))[0]
+            assert np.array_equal(F.neighbours_near(pts, radius), want), (move, radius)
 
 
 # ---------------------------------------------------------------- hydrostatic tank

@@ -94,7 +94,10 @@ class Coupler:
         self.stats = {"momentum_imbalance": 0.0, "max_penetration": 0.0, "contacts": 0,
                       "newton_iterations": 0, "active_set_iterations": 0, "contacts_mean": 0.0,
                       "timings": {"coupling": 0.0, "detect": 0.0, "solve": 0.0, "update": 0.0,
-                                  "structure_calls": 0.0, "total": 0.0}}
+                                  "structure_calls": 0.0, "total": 0.0},
+                      # per phase, without the structure's calls made inside it
+                      "phases": {"detect": 0.0, "solve": 0.0, "update": 0.0}}
+        self._in_struct = 0.0
 
     # ------------------------------------------------------------------ helpers
     def _struct(self, fn, *args):
@@ -103,14 +106,25 @@ class Coupler:
         its ``S.timings`` already count as structure_seconds."""
         t = time.perf_counter()
         out = fn(*args)
-        self.stats["timings"]["structure_calls"] += time.perf_counter() - t
+        t = time.perf_counter() - t
+        self.stats["timings"]["structure_calls"] += t
+        self._in_struct += t
         return out
+
+    def _phase(self, name, t_begin):
+        """Close phase ``name`` begun at t_begin: its time without the structure's calls."""
+        self.stats["phases"][name] += time.perf_counter() - t_begin - self._in_struct
+        self._in_struct = 0.0
 
     def _spacing(self):
         m = np.asarray(self.F.m, dtype=float).ravel()
         rho = np.asarray(self.F.rho, dtype=float).ravel()
         loc = math.sqrt(m[0] / rho[0]) if len(m) and len(rho) else math.inf
         return self.comm.allreduce(loc, op=MPI.MIN)
+
+    def _reduce(self, val, op):
+        """comm.allreduce, skipped on one rank (mpi4py's object reduction costs ~30 us)."""
+        return val if self.comm.Get_size() == 1 else self.comm.allreduce(val, op=op)
 
     def _gather(self, arr):
         if self.comm.Get_size() == 1:
@@ -123,6 +137,7 @@ class Coupler:
     def step(self, dt, t_new):
         T = self.stats["timings"]
         t0 = time.perf_counter()
+        self._in_struct = 0.0
         S, F = self.S, self.F
         self._struct(S.begin_step, dt, t_new)
         d = self.layer_depth
@@ -174,6 +189,7 @@ class Coupler:
         sgn = np.sign(vrt)
         mu_f = np.full(C, self.friction)
         T["detect"] += time.perf_counter() - t0
+        self._phase("detect", t0)
 
         # ---------------- Newton with the contact inside
         uacc = np.zeros((C, 2))            # particle relocation so far this step
@@ -266,6 +282,7 @@ class Coupler:
             if it == 0:
                 du0 = du
         tu = time.perf_counter()
+        self._phase("solve", ts_newton)
         if wood and newton > 2:
             # refresh policy ("ski rental"): the aged tangent costs Newton iterations beyond
             # the first; once their accumulated time exceeds what the last refresh cost, refresh
@@ -280,7 +297,7 @@ class Coupler:
         dup_loc = uacc[mine] * active[mine, None]
         v0 = F.v[con.idx].copy() if k else np.zeros((0, 2))
         p_fluid = update.relocate(F, con.idx, dup_loc, dt, self.taylor, self.set_acceleration)
-        p_fluid = self.comm.allreduce(p_fluid, op=MPI.SUM)
+        p_fluid = self._reduce(p_fluid, MPI.SUM)
         # impulse given to the structure: Δt × (−Ws^T λ) summed over its x and y DOFs
         lam = np.where(active, lam, 0.0)
         ws_full = np.column_stack(((1 - xi)[:, None] * w_dir, xi[:, None] * w_dir))
@@ -294,7 +311,7 @@ class Coupler:
         else:
             imp = np.zeros(2)
         pref = float((m * np.sqrt(np.einsum("ij,ij->i", v0, v0))).sum()) if k else 0.0
-        pref = self.comm.allreduce(pref, op=MPI.SUM)
+        pref = self._reduce(pref, MPI.SUM)
         imbalance = update.relative_mismatch(p_fluid, imp, 1e-12 * pref)
 
         # ---------------- penetration of the true deformed surface
@@ -302,10 +319,11 @@ class Coupler:
         w2 = wetted(surf2)
         pen_c = detect(F.x, cand, w2, bins, 0.0)
         pen = float(max(0.0, -pen_c.phi.min())) if len(pen_c) else 0.0
-        pen = self.comm.allreduce(pen, op=MPI.MAX)
+        pen = self._reduce(pen, MPI.MAX)
         if self.friction > 0.0:
             self._prev_points = w2.points.copy()
         T["update"] += time.perf_counter() - tu
+        self._phase("update", tu)
         T["total"] += time.perf_counter() - t0
         T["coupling"] = T["total"] - T["structure_calls"]
 

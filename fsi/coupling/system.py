@@ -275,8 +275,9 @@ class WoodburySystem:
     whichever of t, c (number of active contacts) is smaller; the small dense matrix is
     factorised once per active set of the step and reused by the Newton iterations.  Per
     active-set pass only the values of δU at the contacts' DOFs are formed
-    (E_D^T δU = y_D + G_D,T (q − x)); the full δU (one N × t product, Z_T gathered per
-    active set) once per Newton iteration (``expand``).  Exact for the factorised K (checked
+    (E_D^T δU = y_D + G_D,T (q − x), as one s × s product); the full δU (one N × s product)
+    once per Newton iteration (``expand``).  C_T and W_T are formed as small dense matrices,
+    so every product is one BLAS call.  Exact for the factorised K (checked
     against CondensedSystem in the tests).  The coupler refreshes K (``refresh``) when the
     step size changes, Newton's residual contracts by less than 0.1 per iteration, or by the
     ski-rental rule of coupler.py (the extra iterations have cost more than a refresh); between
@@ -332,38 +333,28 @@ class WoodburySystem:
         self.timings["factor_solve"] += time.perf_counter() - t0
 
     def _factor_small(self, rows: Rows):
+        """The small dense system of an active set: C_T, W_T (c × t, dense; t wetted DOFs T
+        touched by the active contacts), G_TT and the LU factors of the c- or t-form matrix."""
         import scipy.linalg as sla
         cols = self.col[rows.dofs]                             # (c,4), −1 on DOFs not in S
         ok = (cols >= 0) & ((rows.cs != 0.0) | (rows.ws != 0.0))
         T, inv = np.unique(cols[ok], return_inverse=True)
         t = len(T)
-        li = np.zeros(cols.shape, dtype=np.int64)
-        li[ok] = inv
-        cs = np.where(ok, rows.cs, 0.0)
-        ws = np.where(ok, rows.ws, 0.0)
         c = len(rows)
-        f = {"T": T, "t": t, "li": li, "cs": cs, "ws": ws}
+        f = {"T": T, "t": t}
         if t == 0:
             return f
+        flat = (np.arange(c)[:, None] * t + 0 * cols)[ok] + inv     # row p, column of T
+        Cm = np.bincount(flat, rows.cs[ok], c * t).reshape(c, t)    # C_T
+        Wm = np.bincount(flat, rows.ws[ok], c * t).reshape(c, t)    # W_T
         GTT = self.G[np.ix_(T, T)]
-        f["GTT"] = GTT
-        # Z at the step's contact DOFs and T's columns: rows of G (D ⊂ S)
-        cD = self._colD
-        ZdT = self.G[np.maximum(cD, 0)][:, T]
-        ZdT[cD < 0] = 0.0
-        f["ZdT"] = ZdT
-        f["ST"] = self.S[T]
-        f["ZT"] = np.ascontiguousarray(self.Z[:, T])
-        if c < t:                                              # c-form
-            A = np.einsum("pk,pkj->pj", cs, GTT[li])                       # (c,t): C_p G
-            cap = np.einsum("pqk,qk->pq", A[:, li], ws)                     # C G W^T
+        f.update(Cm=Cm, Wm=Wm, GTT=GTT)
+        if c < t:                                              # c-form: D^-1 + C G W^T
+            cap = Cm @ GTT @ Wm.T
             cap[np.diag_indices(c)] += 1.0 / rows.mu
             f["form"] = "c"
-        else:                                                  # t-form: I + P G_TT
-            gp = np.einsum("pk,pkj->pj", cs, GTT[li])                     # (c,t): C_p G
-            wm = ws * rows.mu[:, None]
-            idx = (li[:, :, None] * t + np.arange(t)[None, None, :]).ravel()
-            cap = np.bincount(idx, (wm[:, :, None] * gp[:, None, :]).ravel(), t * t).reshape(t, t)
+        else:                                                  # t-form: I + W^T D C G
+            cap = (Wm.T * rows.mu) @ (Cm @ GTT)
             cap[np.diag_indices(t)] += 1.0
             f["form"] = "t"
         f["lu"] = sla.lu_factor(cap, check_finite=False)
@@ -383,40 +374,39 @@ class WoodburySystem:
             if key is not None:
                 self._small[key] = f
         yr = self._yr
+        D = self._dofs_all
         if c and f["t"]:
-            T, li, cs, ws = f["T"], f["li"], f["cs"], f["ws"]
-            t = f["t"]
+            T, Cm, Wm = f["T"], f["Cm"], f["Wm"]
             coef = rows.mu * rows.r_l + np.einsum("ij,ij->i", rows.n, rows.r_p)
-            q = np.bincount(li.ravel(), (ws * coef[:, None]).ravel(), t)
-            yT = yr[f["ST"]] + f["GTT"] @ q
-            cy = np.einsum("pk,pk->p", cs, yT[li])                        # C_T y_T
+            q = Wm.T @ coef
+            yT = yr[self.S[T]] + f["GTT"] @ q
+            cy = Cm @ yT                                                   # C_T y_T
             if f["form"] == "c":
-                z = sla.lu_solve(f["lu"], cy, check_finite=False)
-                x = np.bincount(li.ravel(), (ws * z[:, None]).ravel(), t)
+                x = Wm.T @ sla.lu_solve(f["lu"], cy, check_finite=False)
             else:
-                Py = np.bincount(li.ravel(), (ws * (rows.mu * cy)[:, None]).ravel(), t)
-                x = sla.lu_solve(f["lu"], Py, check_finite=False)
-            zT = q - x
-            self._corr = (f["ZT"], zT)
+                x = sla.lu_solve(f["lu"], Wm.T @ (rows.mu * cy), check_finite=False)
+            zs = np.zeros(len(self.S))
+            zs[T] = q - x                                      # the correction on S's columns
+            self._corr = zs
+            dUd = yr[D.ravel()]
+            if len(D):
+                g = self.G @ zs                                # E_S^T Z z at the wetted DOFs
+                cD = self._colD
+                dUd = dUd + np.where(cD >= 0, g[np.maximum(cD, 0)], 0.0)
+            dUd = dUd.reshape(D.shape) if len(D) else np.zeros((0, 4))
         else:
             self._corr = None
-        D = self._dofs_all
-        if not len(D):
-            dUd = np.zeros((0, 4))
-        elif self._corr is not None:
-            dUd = (yr[D.ravel()] + f["ZdT"] @ zT).reshape(D.shape)
-        else:
-            dUd = yr[D.ravel()].reshape(D.shape)
+            dUd = yr[D.ravel()].reshape(D.shape) if len(D) else np.zeros((0, 4))
         self.timings["factor_solve"] += time.perf_counter() - t0
         return dUd
 
     def expand(self):
-        """Full δU of the last solve, y_r + Z_T z_T (Vec, ndarray)."""
+        """Full δU of the last solve, y_r + Z z (Vec, ndarray)."""
         t0 = time.perf_counter()
         if self._corr is None:
             dU_all = self._yr
         else:
-            dU_all = self._yr + self._corr[0] @ self._corr[1]
+            dU_all = self._yr + self.Z @ self._corr
         self.dU.setArray(dU_all)
         self.timings["factor_solve"] += time.perf_counter() - t0
         return self.dU, dU_all

@@ -144,6 +144,31 @@ def query_near(px, py, radius, x, y, x0, y0, csx, csy, ncx, ncy, order, start):
     return out
 
 
+@njit(error_model="numpy", cache=True)
+def query_near_owned(px, py, radius, sx, sy, nown, x0, y0, csx, csy, ncx, ncy, order, start):
+    """query_near on a cell list of sources of which the first nown are the owned particles:
+    the owned indices (< nown) within ``radius`` of any point, each once, increasing."""
+    mark = np.zeros(nown, np.bool_)
+    r2 = radius * radius
+    rx = int(math.ceil(radius / csx))
+    ry = int(math.ceil(radius / csy))
+    for a in range(px.shape[0]):
+        ix = int(math.floor((px[a] - x0) / csx))
+        iy = int(math.floor((py[a] - y0) / csy))
+        for jy in range(max(iy - ry, 0), min(iy + ry, ncy - 1) + 1):
+            jx0 = max(ix - rx, 0); jx1 = min(ix + rx, ncx - 1)
+            if jx1 < jx0:
+                continue
+            for k in range(start[jy * ncx + jx0], start[jy * ncx + jx1 + 1]):
+                i = order[k]
+                if i < nown:
+                    dx = sx[i] - px[a]
+                    dy = sy[i] - py[a]
+                    if dx * dx + dy * dy <= r2:
+                        mark[i] = True
+    return np.flatnonzero(mark)
+
+
 def near(points, radius, x, cs):
     """neighbours_near for an (n, 2) position array: indices within radius of any point."""
     points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)

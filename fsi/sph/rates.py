@@ -169,7 +169,7 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, x0, y0, csx, csy, ncx
 def sorted_sources(sx, sy, svx, svy, srho, order, nreal, nb, rho0, b, c0, gamma):
     """The sources in cell order :
     x, y, vx, vy, rho, P/rho^2, c, orig (owned index, -1 halo, -2 mirror) and pos (source ->
-    sorted position); for :func:`sph_gradient` and :func:`count_neighbours`."""
+    sorted position); for :func:`count_neighbours`."""
     n = order.shape[0]
     ox = np.empty(n); oy = np.empty(n); ovx = np.empty(n); ovy = np.empty(n)
     orho = np.empty(n); opr = np.empty(n); oc = np.empty(n)
@@ -206,33 +206,42 @@ def count_neighbours(sx, sy, sorig, start, x0, y0, csx, csy, ncx, ncy, h):
     return out
 
 
-@njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def sph_gradient(ks, field, sx, sy, srho, sorig, start, x0, y0, csx, csy, ncx, ncy, h, m):
-    """Renormalised SPH gradient at sorted positions ks (Eq. 22), over fluid sources only
-    (sorig >= -1):  grad f_i = L_i sum_j V_j (f_j - f_i) grad_i W_ij,
-    L_i = [sum_j V_j (x_j - x_i) (x) grad_i W_ij]^-1 (falls back to the plain sum when the
-    matrix is singular, e.g. a particle with fewer than two neighbours)."""
+@njit(fastmath=True, error_model="numpy", cache=True)
+def sph_gradient(idx, want_p, sx, sy, srho, order, start, nb, x0, y0, csx, csy, ncx, ncy, h, m,
+                 rho0, b, gamma):
+    """Renormalised SPH gradient at the sources idx (owned particles: source i is owned
+    particle i) of f = P = Tait(rho) (want_p) or f = rho (Eq. 22), over the fluid sources only
+    (owned and halo, j < nb; mirror images excluded), through the cell list (order, start) of
+    the last evaluation, neighbours in cell order:
+        grad f_i = L_i sum_j V_j (f_j - f_i) grad_i W_ij,
+        L_i = [sum_j V_j (x_j - x_i) (x) grad_i W_ij]^-1
+    (falls back to the plain sum when the matrix is singular, e.g. a particle with fewer than
+    two neighbours).  Serial: it serves the few particles in the contact layer, and reads the
+    unsorted sources by index (no O(N) pass)."""
     invh = 1.0 / h
     ad = 15.0 / (7.0 * math.pi * h * h)
     ad_h2 = ad * invh * invh
     ny_ = int(math.ceil(2.0 * h / csy)); nx_ = int(math.ceil(2.0 * h / csx))
-    out = np.zeros((ks.shape[0], 2))
-    for a in prange(ks.shape[0]):
-        k = ks[a]
-        xi = sx[k]; yi = sy[k]; fi = field[k]
+    out = np.zeros((idx.shape[0], 2))
+    for a in range(idx.shape[0]):
+        i = idx[a]
+        xi = sx[i]; yi = sy[i]
+        fi = tait_pressure(srho[i], rho0, b, gamma) if want_p else srho[i]
         cx = int((xi - x0) / csx); cy = int((yi - y0) / csy)
         gx = 0.0; gy = 0.0
         l00 = 0.0; l01 = 0.0; l10 = 0.0; l11 = 0.0
         for row in range(max(cy - ny_, 0), min(cy + ny_, ncy - 1) + 1):
-            j0 = start[row * ncx + max(cx - nx_, 0)]
-            j1 = start[row * ncx + min(cx + nx_, ncx - 1) + 1]
-            for j in range(j0, j1):
-                if sorig[j] < -1:
+            k0 = start[row * ncx + max(cx - nx_, 0)]
+            k1 = start[row * ncx + min(cx + nx_, ncx - 1) + 1]
+            for k in range(k0, k1):
+                j = order[k]
+                if j >= nb:
                     continue
                 dx = xi - sx[j]; dy = yi - sy[j]
                 f = f_of_q(math.sqrt(dx * dx + dy * dy) * invh, ad_h2)
                 vol = m / srho[j]
-                c = vol * (field[j] - fi) * f
+                fj = tait_pressure(srho[j], rho0, b, gamma) if want_p else srho[j]
+                c = vol * (fj - fi) * f
                 gx += c * dx; gy += c * dy
                 # sum V_j (x_j - x_i) (x) grad_i W_ij, with x_j - x_i = -(dx, dy)
                 l00 -= vol * dx * f * dx; l01 -= vol * dx * f * dy

@@ -375,8 +375,23 @@ class FluidSolver:
     # ------------------------------------------------------------------ coupling helpers
     def neighbours_near(self, points, radius) -> np.ndarray:
         """Local (owned) particle indices within ``radius`` of any of ``points`` (k, 2), sorted,
-        each once (cell list built on the current positions; local, no communication)."""
-        return neighbours.near(points, float(radius), self.x, 2.0 * self.h)
+        each once (local, no communication).  Uses the cell list of the last rate evaluation
+        when the particles are still where it saw them (the coupling asks right after a step),
+        else builds one on the current positions."""
+        n = self.x.shape[0]
+        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+        if n == 0 or pts.shape[0] == 0:
+            return np.empty(0, np.int64)
+        if self._positions_evaluated():
+            return neighbours.query_near_owned(pts[:, 0].copy(), pts[:, 1].copy(), float(radius), self._sx,
+                                               self._sy, n, *self._grid.params(), self._order, self._start)
+        return neighbours.near(pts, float(radius), self.x, 2.0 * self.h)
+
+    def _positions_evaluated(self) -> bool:
+        """Whether the owned particles are where the last rate evaluation saw them."""
+        n = self.x.shape[0]
+        return (getattr(self, "_nreal", -1) == n and np.array_equal(self._sx[:n], self.x[:, 0])
+                and np.array_equal(self._sy[:n], self.x[:, 1]))
 
     def gradient(self, idx, field: str) -> np.ndarray:
         """SPH gradient (k, 2) of ``field`` ("p" or "rho") at owned particles ``idx`` (Eq. 22),
@@ -396,11 +411,9 @@ class FluidSolver:
         idx = np.asarray(idx, dtype=np.int64).reshape(-1)
         if idx.size == 0:
             return np.zeros((0, 2))
-        S = self._sources()
-        sx, sy, srho, spr, pos = S[0], S[1], S[4], S[5], S[8]
-        f = srho if field == "rho" else spr * srho * srho
-        return rates.sph_gradient(pos[idx], f, sx, sy, srho, S[7], self._start, *self._grid.params(), self.h,
-                                  self.mass)
+        return rates.sph_gradient(idx, field == "p", self._sx, self._sy, self._srho, self._order, self._start,
+                                  self._nb, *self._grid.params(), self.h, self.mass, self.rho0, self.B,
+                                  self.gamma)
 
     # ------------------------------------------------------------------ probes
     def _allreduce(self, val, op):

@@ -124,6 +124,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "friction": Key("float", 0.0, check=_nonneg, expected="a friction constant >= 0"),
         "max_active_set_iter": Key("int", 20, check=lambda n: n >= 1, expected="an integer >= 1"),
         "taylor_correction": Key("bool", True),
+        "structure_partition": Key("str", "replicated", choices=("replicated", "distributed")),
     },
     "probe": {
         "name": Key("str", required=True),
@@ -229,6 +230,7 @@ class CouplingConfig:
     friction: float
     max_active_set_iter: int
     taylor_correction: bool
+    structure_partition: str = "replicated"   # on several ranks: a copy of the structure on each
 
 
 @dataclass

@@ -80,6 +80,10 @@ def main(argv=None) -> int:
     comm = MPI.COMM_WORLD
     root = comm.Get_rank() == 0
     warnings.simplefilter("always")
+    # (libraries' deprecation notices, e.g. importlib.resources.path() inside the FEniCS
+    # stack, are for their developers, not for the user of a run)
+    warnings.filterwarnings("ignore", category=DeprecationWarning)
+    warnings.filterwarnings("ignore", category=PendingDeprecationWarning)
     warnings.formatwarning = lambda msg, cat, *a, **k: f"fsi: warning: {msg}\n"
     if comm.Get_rank() != 0:
         warnings.simplefilter("ignore")

@@ -43,9 +43,26 @@ def _build_structure(case: Case, comm):
     return StructureSolver(case.structure, case.gravity, comm, analysis=case.run.analysis)
 
 
+def _structure_comm(case: Case, comm):
+    """The communicator of the structure.  In a coupled run on several ranks with
+    ``coupling.structure_partition = "replicated"`` (the default) every rank holds the whole
+    structure on its own (COMM_SELF) and solves the coupled system redundantly, with the
+    contacts of all ranks gathered: the serial Woodbury path of fsi.coupling.system on every
+    rank, bitwise the same on each, and no communication in the Newton loop.  2D structures
+    are small (the Antoci gate: 1098 DOFs), where a distributed solve is mostly messages
+    (measured at 1 mm, 2 ranks: coupling 7.3 ms per step distributed).  "distributed", and
+    every structure-only run, spreads the structure over the ranks (dolfinx's partition)."""
+    from mpi4py import MPI
+    if (comm.Get_size() > 1 and case.fluid is not None and case.coupling is not None
+            and case.coupling.structure_partition == "replicated"):
+        return MPI.COMM_SELF
+    return comm
+
+
 def _build_coupler(case: Case, structure, fluid, comm, dt):
     from fsi.coupling.coupler import Coupler
-    return Coupler(case.coupling, structure, fluid, comm, dt, gravity=case.gravity)
+    return Coupler(case.coupling, structure, fluid, comm, dt, gravity=case.gravity,
+                   structure_comm=structure.comm)
 
 
 class Simulation:
@@ -55,7 +72,10 @@ class Simulation:
         self.case, self.comm, self.outdir = case, comm, outdir
         self.rank, self.size = comm.Get_rank(), comm.Get_size()
         self.fluid = _build_fluid(case, comm) if case.fluid is not None else None
-        self.structure = _build_structure(case, comm) if case.structure is not None else None
+        self.structure_comm = _structure_comm(case, comm)
+        self.replicated = self.structure_comm.Get_size() < self.size
+        self.structure = (_build_structure(case, self.structure_comm) if case.structure is not None
+                          else None)
         self.dt = self._time_step()
         self.coupler = (_build_coupler(case, self.structure, self.fluid, comm, self.dt)
                         if case.coupled else None)
@@ -184,7 +204,7 @@ class Simulation:
         self.comm.Barrier()
         if self.fluid is not None:
             self.fluid.write_frame(self.t, fdir)
-        if self.structure is not None:
+        if self.structure is not None and (self.rank == 0 or not self.replicated):
             self.structure.write_frame(self.t, fdir)
         try:
             from fsi.output.plots import snapshot_png

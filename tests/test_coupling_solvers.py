@@ -229,14 +229,16 @@ def test_antoci_coarse_no_penetration(tmp_path, gate):
     assert d[:, 1].max() > 0.02
 
 
-def test_antoci_one_rank_vs_two(tmp_path):
+@pytest.mark.parametrize("partition", ["replicated", "distributed"])
+def test_antoci_one_rank_vs_two(tmp_path, partition):
     """The Antoci gate at 4 mm to t = 0.03 s on 1 rank (Woodbury system) and 2 ranks
-    (condensed system, MUMPS; particles of both ranks touch the gate): tip x and y agree
-    within 1e-8 of the tip x excursion (measured 2e-11: round-off of the SPH sums and the
-    two Newton variants, both converged to 1e-8 of the force scale), max_penetration = 0
-    on both."""
+    (particles of both ranks touch the gate), the structure replicated on each rank (the
+    same Woodbury system on both, contacts gathered) or distributed (condensed system,
+    MUMPS): tip x and y agree within 1e-8 of the tip x excursion (measured 2e-11 distributed:
+    round-off of the SPH sums and the two Newton variants, both converged to 1e-8 of the
+    force scale), max_penetration = 0 on both."""
     o1, s1 = _antoci(tmp_path, "one", ["run.end_time=0.03"], 1)
-    o2, s2 = _antoci(tmp_path, "two", ["run.end_time=0.03"], 2)
+    o2, s2 = _antoci(tmp_path, "two", ["run.end_time=0.03", f"coupling.structure_partition=\"{partition}\""], 2)
     assert s2["ranks"] == 2 and s1["status"] == s2["status"] == "ok"
     assert s1["max_penetration"] == 0.0 and s2["max_penetration"] == 0.0
     d1 = np.loadtxt(o1 / "probes.csv", delimiter=",", skiprows=1)
@@ -245,4 +247,5 @@ def test_antoci_one_rank_vs_two(tmp_path):
     scale = np.abs(d1[:, 1]).max()
     assert scale > 2e-3
     diff = np.abs(d1[:, 1:3] - d2[:, 1:3]).max()
+    print(f"{partition}: max tip difference 1 vs 2 ranks {diff / scale:.2e} of the excursion")
     assert diff < 1e-8 * scale, diff / scale

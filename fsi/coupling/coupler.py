@@ -61,10 +61,14 @@ class Coupler:
     """Monolithic SPH–FEM coupling through node-to-segment contact (see module doc)."""
 
     def __init__(self, cfg, S, F, comm, dt, gravity=None, v_max=None, method="auto",
-                 factor="auto", newton_rtol=1e-8, newton_maxit=25, set_acceleration=False):
+                 factor="auto", newton_rtol=1e-8, newton_maxit=25, set_acceleration=False,
+                 structure_comm=None):
         self.cfg, self.S, self.F, self.comm = cfg, S, F, comm
+        # the structure's ranks: comm (distributed), or COMM_SELF on every rank (a replicated
+        # structure: the contacts of all ranks are gathered and each rank solves the same system)
+        self.scomm = comm if structure_comm is None else structure_comm
         self.method = method
-        self.system = make_system(comm, method, factor)
+        self.system = make_system(self.scomm, method, factor)
         self.newton_rtol, self.newton_maxit = newton_rtol, newton_maxit
         self.set_acceleration = set_acceleration
         self.friction = float(getattr(cfg, "friction", 0.0) or 0.0)
@@ -397,8 +401,8 @@ class Coupler:
         else:
             fc = np.zeros(hi - lo)
         sq = np.array([fc @ fc, (ra - fc) @ (ra - fc)])
-        if self.comm.Get_size() > 1:
-            sq = self.comm.allreduce(sq, op=MPI.SUM)
+        if self.scomm.Get_size() > 1:
+            sq = self.scomm.allreduce(sq, op=MPI.SUM)
         return math.sqrt(sq[0]), math.sqrt(sq[1])
 
     def _contact_force_vec(self, r, dofs, ws, lam):

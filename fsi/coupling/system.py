@@ -59,6 +59,8 @@ import numpy as np
 import scipy.sparse as sp
 from petsc4py import PETSc
 
+from fsi.coupling import kernels
+
 
 @dataclass
 class Rows:
@@ -344,19 +346,17 @@ class WoodburySystem:
         f = {"T": T, "t": t}
         if t == 0:
             return f
-        flat = (np.arange(c)[:, None] * t + 0 * cols)[ok] + inv     # row p, column of T
-        Cm = np.bincount(flat, rows.cs[ok], c * t).reshape(c, t)    # C_T
-        Wm = np.bincount(flat, rows.ws[ok], c * t).reshape(c, t)    # W_T
-        GTT = self.G[np.ix_(T, T)]
+        li = np.zeros(cols.shape, dtype=np.int64)
+        li[ok] = inv
+        cs = np.where(ok, rows.cs, 0.0)
+        ws = np.where(ok, rows.ws, 0.0)
+        flat = (np.arange(c)[:, None] * t + li).ravel()
+        Cm = np.bincount(flat, cs.ravel(), c * t).reshape(c, t)    # C_T (dense, for the solves)
+        Wm = np.bincount(flat, ws.ravel(), c * t).reshape(c, t)    # W_T
+        GTT = np.ascontiguousarray(self.G[np.ix_(T, T)])
         f.update(Cm=Cm, Wm=Wm, GTT=GTT)
-        if c < t:                                              # c-form: D^-1 + C G W^T
-            cap = Cm @ GTT @ Wm.T
-            cap[np.diag_indices(c)] += 1.0 / rows.mu
-            f["form"] = "c"
-        else:                                                  # t-form: I + W^T D C G
-            cap = (Wm.T * rows.mu) @ (Cm @ GTT)
-            cap[np.diag_indices(t)] += 1.0
-            f["form"] = "t"
+        f["form"] = "c" if c < t else "t"
+        cap = kernels.capacitance(li, cs, ws, np.ascontiguousarray(rows.mu, dtype=np.float64), GTT, c < t)
         f["lu"] = sla.lu_factor(cap, check_finite=False)
         return f
 

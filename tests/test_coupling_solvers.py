@@ -238,7 +238,8 @@ def test_antoci_one_rank_vs_two(tmp_path, partition):
     round-off of the SPH sums and the two Newton variants, both converged to 1e-8 of the
     force scale), max_penetration = 0 on both."""
     o1, s1 = _antoci(tmp_path, "one", ["run.end_time=0.03"], 1)
-    o2, s2 = _antoci(tmp_path, "two", ["run.end_time=0.03", f"coupling.structure_partition=\"{partition}\""], 2)
+    o2, s2 = _antoci(tmp_path, "two", ["run.end_time=0.03", "run.checkpoint_every=500",
+                                       f"coupling.structure_partition=\"{partition}\""], 2)
     assert s2["ranks"] == 2 and s1["status"] == s2["status"] == "ok"
     assert s1["max_penetration"] == 0.0 and s2["max_penetration"] == 0.0
     d1 = np.loadtxt(o1 / "probes.csv", delimiter=",", skiprows=1)
@@ -249,3 +250,11 @@ def test_antoci_one_rank_vs_two(tmp_path, partition):
     diff = np.abs(d1[:, 1:3] - d2[:, 1:3]).max()
     print(f"{partition}: max tip difference 1 vs 2 ranks {diff / scale:.2e} of the excursion")
     assert diff < 1e-8 * scale, diff / scale
+    if partition == "replicated":
+        # the two copies of the structure stay bitwise the same (checkpoint at step 1500)
+        c0, c1 = (np.load(o2 / "checkpoint" / f"rank000{r}.npz") for r in (0, 1))
+        keys = [k for k in c0.files if k.startswith("structure/")]
+        assert keys
+        for k in keys:
+            assert np.array_equal(c0[k], c1[k]), k
+        assert s2["momentum_imbalance"] < 1e-11

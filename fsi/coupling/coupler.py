@@ -294,6 +294,11 @@ class Coupler:
             self._waste += (newton - 2) * (tu - ts_newton) / (newton + 1)
             if self._waste > self._refresh_cost:
                 self._refresh_next = True
+        if wood and self.scomm.Get_size() < self.comm.Get_size():
+            # a replicated structure: the ski-rental rule above is decided on timings, which
+            # differ between ranks; rank 0 decides for all, so that every copy takes the same
+            # refreshes and stays bitwise the same (else they differ at Newton's tolerance)
+            self._refresh_next = self.comm.bcast(self._refresh_next, root=0)
         self._struct(S.end_step)
 
         # ---------------- update of the local particles

@@ -334,6 +334,7 @@ def studies_report(args, runs: Path, out: Path, log=print) -> list[str]:
             md.append(f"| {z:.0%} | {s.get('status')} | {_mm(e['rms'])} | {_mm(np.max(pr['tip_x']))} |")
     if curves:
         md += ["", f"![damping]({plot_obstacle(curves, out, 'damping_study')})", ""]
+    md += error_sources(args, runs, out, log)
     # cost vs |d|: the paper's Fig. 15, 2000 steps of the Antoci gate
     log("[cost vs |d|]")
     md += ["### Cost against the layer depth |d| (Antoci gate, 2000 steps; the paper's Fig. 15)", "",
@@ -362,6 +363,44 @@ def studies_report(args, runs: Path, out: Path, log=print) -> list[str]:
         ax2.set_ylabel("mean particles in the layer")
         ax.legend(loc="upper left", fontsize=8)
         md += ["", f"![cost vs |d|]({_save(fig, out, 'cost_vs_depth')})", ""]
+    return md
+
+
+ERROR_SOURCES = [
+    ("reference: E = 10 MPa, ν = 0.4 (the paper)", "antoci_gate", []),
+    ("E = 8.4 MPa (10 MPa × (1 − ν²): plane-stress bending stiffness)", "antoci_gate",
+     ["structure.youngs_modulus=8.4e6"]),
+    ("E = 12 MPa (fsi_etvf's 11.96 MPa, other tables)", "antoci_gate", ["structure.youngs_modulus=12e6"]),
+    ("ν = 0.49 (CoCoNuT)", "antoci_gate", ["structure.poisson_ratio=0.49"]),
+    ("2 mm gap under the gate", "antoci_gate_gap", []),
+    ("h/dx = 1.5 (wider kernel)", "antoci_gate", ["fluid.smoothing_ratio=1.5"]),
+]
+
+
+def error_sources(args, runs: Path, out: Path, log=print) -> list[str]:
+    """What limits the Antoci comparison: the rubber's E and ν (sources disagree), the gap
+    (leakage in the experiment), the kernel's reach; one change at a time."""
+    sp = float(args.study_spacing) * 1e-3
+    log("[error sources]")
+    md = [f"### What limits the Antoci comparison (spacing {sp * 1e3:g} mm, one change at a time)", "",
+          "| variant | status | RMS x [mm] | RMS y [mm] | peak err x [mm] | tip x at 0.16 s [mm] (experiment 46.4) |",
+          "|---|---|---|---|---|---|"]
+    curves = []
+    for i, (label, case, extra) in enumerate(ERROR_SOURCES):
+        spec = resolution_specs(case, [sp], args.ranks, extra=extra)[0]
+        spec.label += f"_src{i}"
+        s = run(spec, runs, log)
+        if not (spec.outdir(runs) / "probes.csv").is_file():
+            md.append(f"| {label} | {s.get('status')} | | | | |")
+            continue
+        pr = probes(spec, runs)
+        e = val.antoci_errors(pr["time"], pr["tip_x"], pr["tip_y"])
+        x16 = float(np.interp(0.16, pr["time"], pr["tip_x"]))
+        md.append(f"| {label} | {s.get('status')} | {_mm(e['x']['rms'])} | {_mm(e['y']['rms'])} | "
+                  f"{_mm(e['x']['peak'])} | {_mm(x16)} |")
+        curves.append((label.split(" (")[0], pr))
+    if curves:
+        md += ["", f"![error sources]({plot_antoci(curves, out, 'error_sources_tip')})", ""]
     return md
 
 

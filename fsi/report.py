@@ -1,6 +1,7 @@
 """``python -m fsi.report`` — the validation report: error against run time.
 
-    python -m fsi.report [validation] [--spacings 4,2,1] [--ranks 2] [--runs runs] [--out report]
+    python -m fsi.report [validation] [--spacings 4,2,1] [--gate-spacings 4,2,1] [--ranks 2]
+                         [--runs runs] [--out report]
     python -m fsi.report studies      # damping study (zeta = 0, 2, 5, 8 %) and cost vs |d| (Fig. 15)
     python -m fsi.report stability    # the stability envelope (issue 5)
     python -m fsi.report all
@@ -224,9 +225,11 @@ def validation_report(args, runs: Path, out: Path, log=print) -> list[str]:
     wp: dict[str, list] = {}
 
     # --- Antoci gate, with and without gap
+    gate_spacings = ([float(s) * 1e-3 for s in args.gate_spacings.split(",")] if args.gate_spacings
+                     else spacings)
     for case in ("antoci_gate", "antoci_gate_gap"):
         log(f"[{case}]")
-        specs = resolution_specs(case, spacings, args.ranks, extra=["run.frames_every=0.04"])
+        specs = resolution_specs(case, gate_spacings, args.ranks, extra=["run.frames_every=0.04"])
         rows, curves = [], []
         for sp in specs:
             s = run(sp, runs, log)
@@ -374,6 +377,7 @@ ERROR_SOURCES = [
     ("ν = 0.49 (CoCoNuT)", "antoci_gate", ["structure.poisson_ratio=0.49"]),
     ("2 mm gap under the gate", "antoci_gate_gap", []),
     ("h/dx = 1.5 (wider kernel)", "antoci_gate", ["fluid.smoothing_ratio=1.5"]),
+    ("artificial viscosity α = 0.1 (the paper: 1)", "antoci_gate", ["fluid.viscosity.alpha=0.1"]),
 ]
 
 
@@ -467,6 +471,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m fsi.report", description=__doc__.split("\n\n")[0])
     p.add_argument("what", nargs="?", default="validation", choices=("validation", "studies", "stability", "all"))
     p.add_argument("--spacings", default="4,2,1", help="particle spacings in mm (default 4,2,1)")
+    p.add_argument("--gate-spacings", default=None,
+                   help="spacings in mm for the two Antoci cases only (default: --spacings)")
     p.add_argument("--study-spacing", default="2", help="spacing in mm for the studies and stability runs")
     p.add_argument("--depths", default="0.2,0.5,1,2", help="layer depths |d| in mm for the cost study")
     p.add_argument("--stability-end", default="0.2", help="end time of the stability runs [s]")

@@ -343,7 +343,8 @@ def studies_report(args, runs: Path, out: Path, log=print) -> list[str]:
     md += ["### Cost against the layer depth |d| (Antoci gate, 2000 steps; the paper's Fig. 15)", "",
            "| |d| [mm] | status | wall [s] | coupling [s] | mean particles in the layer |", "|---|---|---|---|---|"]
     pts = []
-    dt = 2e-5 * sp / 1e-3
+    dto = _dt_override("antoci_gate", sp)             # the case's step at this spacing
+    dt = float(dto[0].split("=")[1]) if dto else cfl_step("antoci_gate", sp)
     for d in args.depths.split(","):
         dd = float(d) * 1e-3
         spec = resolution_specs("antoci_gate", [sp], 1, extra=[f"coupling.layer_depth={dd}", f"run.end_time={2000 * dt:.6g}",

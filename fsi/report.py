@@ -97,6 +97,15 @@ def run(spec: RunSpec, runs: Path, log=print) -> dict:
     return s
 
 
+def run_all(specs, runs: Path, log=print):
+    """Run (or reuse, resume) each spec; yield (spec, summary, probes), probes None when the
+    run wrote none."""
+    for sp in specs:
+        s = run(sp, runs, log)
+        pr = probes(sp, runs) if (sp.outdir(runs) / "probes.csv").is_file() else None
+        yield sp, s, pr
+
+
 def probes(spec: RunSpec, runs: Path) -> dict[str, np.ndarray]:
     from fsi.output.probes import read_probes
     names, data = read_probes(str(spec.outdir(runs) / "probes.csv"))
@@ -280,10 +289,8 @@ def validation_report(args, runs: Path, out: Path, log=print) -> list[str]:
     md += ["### elastic_obstacle", "", "| run | status | particles | wall [s] | RMS vs mean of 4 (t <= 0.7 s) [mm] | peak error [mm] |",
            "|---|---|---|---|---|---|"]
     curves = []
-    for sp in specs:
-        s = run(sp, runs, log)
-        if (sp.outdir(runs) / "probes.csv").is_file():
-            pr = probes(sp, runs)
+    for sp, s, pr in run_all(specs, runs, log):
+        if pr is not None:
             e = val.obstacle_errors(pr["time"], pr["tip_x"])
             curves.append((sp.label, pr))
             md.append(f"| {sp.label} | {s.get('status')} | {s.get('fluid_particles')} | {s.get('wall_seconds', 0):.0f} | "
@@ -301,10 +308,8 @@ def validation_report(args, runs: Path, out: Path, log=print) -> list[str]:
            "| run | status | wall [s] | t of peak tip x [s] (paper: ≈ 0.15) | peak tip x [mm] | water run-up at the gate after the peak [mm] |",
            "|---|---|---|---|---|---|"]
     curves = []
-    for sp in specs:
-        s = run(sp, runs, log)
-        if (sp.outdir(runs) / "probes.csv").is_file():
-            pr = probes(sp, runs)
+    for sp, s, pr in run_all(specs, runs, log):
+        if pr is not None:
             st = val.long_gate_statements(pr["time"], pr["tip_x"], pr.get("level_at_gate"))
             curves.append((sp.label, pr))
             md.append(f"| {sp.label} | {s.get('status')} | {s.get('wall_seconds', 0):.0f} | {st['t_peak']:.3f} | "

@@ -240,12 +240,10 @@ def validation_report(args, runs: Path, out: Path, log=print) -> list[str]:
         log(f"[{case}]")
         specs = resolution_specs(case, gate_spacings, args.ranks, extra=["run.frames_every=0.04"])
         rows, curves = [], []
-        for sp in specs:
-            s = run(sp, runs, log)
-            if not (sp.outdir(runs) / "probes.csv").is_file():
+        for sp, s, pr in run_all(specs, runs, log):
+            if pr is None:
                 rows.append((sp.label, s, None, None))
                 continue
-            pr = probes(sp, runs)
             e = val.antoci_errors(pr["time"], pr["tip_x"], pr["tip_y"])
             ec = val.antoci_errors(pr["time"], pr["tip_x"], pr["tip_y"], "chrono")
             rows.append((sp.label, s, e, ec))
@@ -330,13 +328,15 @@ def studies_report(args, runs: Path, out: Path, log=print) -> list[str]:
     md += ["### Damping (elastic obstacle, the paper's Fig. 10)", "",
            "| ζ | status | RMS vs mean of 4 [mm] | peak tip x [mm] |", "|---|---|---|---|"]
     curves = []
-    for z in (0.0, 0.02, 0.05, 0.08):
+    zetas = (0.0, 0.02, 0.05, 0.08)
+    specs = []
+    for z in zetas:
         spec = resolution_specs("elastic_obstacle", [sp], args.ranks,
                                 extra=[f"structure.damping_ratio={z}"])[0]
         spec.label += f"_zeta{int(round(z * 100))}"
-        s = run(spec, runs, log)
-        if (spec.outdir(runs) / "probes.csv").is_file():
-            pr = probes(spec, runs)
+        specs.append(spec)
+    for z, (spec, s, pr) in zip(zetas, run_all(specs, runs, log)):
+        if pr is not None:
             e = val.obstacle_errors(pr["time"], pr["tip_x"])
             curves.append((f"ζ = {z:.0%}", pr))
             md.append(f"| {z:.0%} | {s.get('status')} | {_mm(e['rms'])} | {_mm(np.max(pr['tip_x']))} |")
@@ -396,14 +396,15 @@ def error_sources(args, runs: Path, out: Path, log=print) -> list[str]:
           "| variant | status | RMS x [mm] | RMS y [mm] | peak err x [mm] | tip x at 0.16 s [mm] (experiment 46.4) |",
           "|---|---|---|---|---|---|"]
     curves = []
+    specs = []
     for i, (label, case, extra) in enumerate(ERROR_SOURCES):
         spec = resolution_specs(case, [sp], args.ranks, extra=extra)[0]
         spec.label += f"_src{i}"
-        s = run(spec, runs, log)
-        if not (spec.outdir(runs) / "probes.csv").is_file():
+        specs.append(spec)
+    for (label, _, _), (spec, s, pr) in zip(ERROR_SOURCES, run_all(specs, runs, log)):
+        if pr is None:
             md.append(f"| {label} | {s.get('status')} | | | | |")
             continue
-        pr = probes(spec, runs)
         e = val.antoci_errors(pr["time"], pr["tip_x"], pr["tip_y"])
         x16 = float(np.interp(0.16, pr["time"], pr["tip_x"]))
         md.append(f"| {label} | {s.get('status')} | {_mm(e['x']['rms'])} | {_mm(e['y']['rms'])} | "

@@ -410,19 +410,6 @@ class Coupler:
             sq = self.scomm.allreduce(sq, op=MPI.SUM)
         return math.sqrt(sq[0]), math.sqrt(sq[1])
 
-    def _contact_force_vec(self, r, dofs, ws, lam):
-        """Vector (layout of r) of Ws^T λ: what the contact adds to the structure's
-        left-hand side (the force on the structure is its negative)."""
-        fc = r.duplicate()
-        fc.zeroEntries()
-        if len(lam) and np.any(lam != 0.0):
-            lo, hi = fc.getOwnershipRange()
-            own = (dofs >= lo) & (dofs < hi)
-            vals = (ws * lam[:, None])[own]
-            arr = fc.getArray()
-            arr += np.bincount(dofs[own] - lo, vals, hi - lo)
-        return fc
-
     # ------------------------------------------------------------------ restart
     def get_state(self):
         return {"steps": np.array([self._steps, self._contacts_total], dtype=np.int64),

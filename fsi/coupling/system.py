@@ -388,15 +388,14 @@ class WoodburySystem:
             zs = np.zeros(len(self.S))
             zs[T] = q - x                                      # the correction on S's columns
             self._corr = zs
-            dUd = yr[D.ravel()]
-            if len(D):
-                g = self.G @ zs                                # E_S^T Z z at the wetted DOFs
-                cD = self._colD
-                dUd = dUd + np.where(cD >= 0, g[np.maximum(cD, 0)], 0.0)
-            dUd = dUd.reshape(D.shape) if len(D) else np.zeros((0, 4))
         else:
             self._corr = None
-            dUd = yr[D.ravel()].reshape(D.shape) if len(D) else np.zeros((0, 4))
+        dUd = yr[D.ravel()]                                    # D: (C, 4), C may be 0
+        if self._corr is not None and len(D):
+            g = self.G @ self._corr                            # E_S^T Z z at the wetted DOFs
+            cD = self._colD
+            dUd = dUd + np.where(cD >= 0, g[np.maximum(cD, 0)], 0.0)
+        dUd = dUd.reshape(D.shape)
         self.timings["factor_solve"] += time.perf_counter() - t0
         return dUd
 

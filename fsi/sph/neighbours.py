@@ -111,43 +111,10 @@ def gather_rows(dst, src, order):
 
 
 @njit(error_model="numpy", cache=True)
-def query_near(px, py, radius, x, y, x0, y0, csx, csy, ncx, ncy, order, start):
-    """Indices (into x, y) of the particles within ``radius`` of any point (px, py), each once,
-    in increasing order, using the cell list (order, start) of x, y."""
-    n = x.shape[0]
-    mark = np.zeros(n, np.bool_)
-    r2 = radius * radius
-    rx = int(math.ceil(radius / csx))
-    ry = int(math.ceil(radius / csy))
-    for a in range(px.shape[0]):
-        ix = int((px[a] - x0) / csx)
-        iy = int((py[a] - y0) / csy)
-        for jy in range(max(iy - ry, 0), min(iy + ry, ncy - 1) + 1):
-            for jx in range(max(ix - rx, 0), min(ix + rx, ncx - 1) + 1):
-                c = jy * ncx + jx
-                for k in range(start[c], start[c + 1]):
-                    i = order[k]
-                    dx = x[i] - px[a]
-                    dy = y[i] - py[a]
-                    if dx * dx + dy * dy <= r2:
-                        mark[i] = True
-    cnt = 0
-    for i in range(n):
-        if mark[i]:
-            cnt += 1
-    out = np.empty(cnt, np.int64)
-    cnt = 0
-    for i in range(n):
-        if mark[i]:
-            out[cnt] = i
-            cnt += 1
-    return out
-
-
-@njit(error_model="numpy", cache=True)
-def query_near_owned(px, py, radius, sx, sy, nown, x0, y0, csx, csy, ncx, ncy, order, start):
-    """query_near on a cell list of sources of which the first nown are the owned particles:
-    the owned indices (< nown) within ``radius`` of any point, each once, increasing."""
+def query_near(px, py, radius, sx, sy, nown, x0, y0, csx, csy, ncx, ncy, order, start):
+    """Indices i < nown (into sx, sy) of the points within ``radius`` of any point (px, py),
+    each once, in increasing order, using the cell list (order, start) of sx, sy (which may
+    hold further points beyond nown, e.g. halo and mirror sources, that are skipped)."""
     mark = np.zeros(nown, np.bool_)
     r2 = radius * radius
     rx = int(math.ceil(radius / csx))
@@ -181,5 +148,5 @@ def near(points, radius, x, cs):
     hi = np.maximum(points.max(axis=0) + radius, [xs.max(), ys.max()])
     g = Grid(lo[0], lo[1], hi[0], hi[1], max(cs, radius))
     order, start = counting_sort(xs, ys, *g.params())
-    return query_near(points[:, 0].copy(), points[:, 1].copy(), float(radius), xs, ys,
+    return query_near(points[:, 0].copy(), points[:, 1].copy(), float(radius), xs, ys, n,
                       *g.params(), order, start)

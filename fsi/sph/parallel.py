@@ -78,16 +78,16 @@ def _twin(fn, suffix):
 def kernel(**flags):
     """Decorator for the threaded kernels (last two arguments: nthreads, counter): compiles the
     source twice, with ``parallel=True`` and as a plain loop (a twin with its own cache).
-    ``f(*args, serial=True)`` runs the plain loop.  Each parallel region needs every worker
+    The plain loop runs when an exact kernel is called for one thread.  Each parallel region needs every worker
     thread to be scheduled once, which under contention can take milliseconds (measured: the
     light per-particle kernels went from 0.5 to 1.6-2.4 ms per step on 2 threads at 1 mm with
     two foreign processes busy); FluidSolver then runs whole steps on one thread
     (:class:`ThreadChoice`).
 
     Rule for bitwise reproducibility: with fastmath the two builds may round differently
-    (measured), so ``serial`` must then depend on the data only (e.g. the particle count),
-    never on the number of threads.  Kernels without fastmath (exact: integers, copies,
-    min/max, IEEE arithmetic) may also take the plain loop for nthreads == 1."""
+    (measured), so a fastmath kernel always runs its parallel build, whatever the number of
+    threads.  Kernels without fastmath (exact: integers, copies, min/max, IEEE arithmetic)
+    take the plain loop for nthreads == 1."""
     exact = not flags.get("fastmath", False)
 
     def deco(fn):
@@ -95,8 +95,8 @@ def kernel(**flags):
         ser = njit(parallel=False, **flags)(_twin(fn, "_serial"))
 
         @functools.wraps(fn)
-        def call(*args, serial=False):
-            if serial or (exact and args[-2] == 1):
+        def call(*args):
+            if exact and args[-2] == 1:
                 return ser(*args)
             return par(*args)
         call.par, call.ser = par, ser

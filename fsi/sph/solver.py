@@ -218,8 +218,7 @@ class FluidSolver:
             moff[1:] += nb
         T = parallel.nthreads()
         pipeline.place(self._sx, self._sy, self._svx, self._svy, self._srho, nb, self._nimg, moff, self.seg,
-                       self.adj, 2.0 * self.h, *grid.params(), self._scell, parallel.nthreads(),
-                       parallel.counter())
+                       self.adj, 2.0 * self.h, *grid.params(), self._scell, T, parallel.counter())
         t1 = time.perf_counter()
         order, start = neighbours.counting_order(self._scell, ns, grid.ncells)
         t2 = time.perf_counter()
@@ -383,8 +382,8 @@ class FluidSolver:
         if n == 0 or pts.shape[0] == 0:
             return np.empty(0, np.int64)
         if self._positions_evaluated():
-            return neighbours.query_near_owned(pts[:, 0].copy(), pts[:, 1].copy(), float(radius), self._sx,
-                                               self._sy, n, *self._grid.params(), self._order, self._start)
+            return neighbours.query_near(pts[:, 0].copy(), pts[:, 1].copy(), float(radius), self._sx,
+                                         self._sy, n, *self._grid.params(), self._order, self._start)
         return neighbours.near(pts, float(radius), self.x, 2.0 * self.h)
 
     def _positions_evaluated(self) -> bool:

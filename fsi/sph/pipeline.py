@@ -41,37 +41,92 @@ def _image_box(x, y, vx, vy, rho, seg, adj, R, hits, tx, ty, tvx, tvy, trho, box
     return k
 
 
-@njit(inline="always", error_model="numpy", cache=True)
-def _count_chunk(i0, i1, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx, tvy, trho, fl,
+# Vectorisation.  The per-chunk work is in separate (not inlined) functions, each written as a
+# loop ``for i0 in range(a, b, CHUNK)`` that runs once, over views of the chunk: measured, LLVM
+# then vectorises the loops over the chunk's particles (the float min/max flag passes: 1.35 us
+# per chunk of 1024 against 5-7 us when the same loops are written without the enclosing loop,
+# or inline in the parallel region, where they stay scalar).  Flags are floats (<= 0: flagged)
+# for the same reason.
+
+@njit(fastmath=True, error_model="numpy", cache=True)
+def _count_chunk(a, b, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx, tvy, trho, fl,
                  nimg, box, c):
-    """Images and bounding box of sources [i0, i1) (chunk c): a vectorisable pass per segment
-    for the near-wall test and the box, the images only for the flagged sources."""
-    m = i1 - i0
-    for j in range(m):
-        fl[j] = False
-    for s in range(seg.shape[0]):
-        ax = seg[s, 0]; ay = seg[s, 1]; tx_ = seg[s, 4]; ty_ = seg[s, 5]
-        nx = seg[s, 6]; ny = seg[s, 7]; L = seg[s, 8]
-        for j in range(m):
-            rx = sx[i0 + j] - ax; ry = sy[i0 + j] - ay
-            d = rx * nx + ry * ny
-            t = rx * tx_ + ry * ty_
-            fl[j] = fl[j] | ((abs(d) < R) & (t >= 0.0) & (t <= L))
-    x0 = np.inf; y0 = np.inf; x1 = -np.inf; y1 = -np.inf
-    for j in range(m):
-        x0 = min(x0, sx[i0 + j]); x1 = max(x1, sx[i0 + j])
-        y0 = min(y0, sy[i0 + j]); y1 = max(y1, sy[i0 + j])
-    box[c, 0] = x0; box[c, 1] = y0; box[c, 2] = x1; box[c, 3] = y1
+    """Images and bounding box of sources [a, b) (one chunk, c): a vectorisable pass per
+    segment for the near-wall test and the box, the images only for the flagged sources."""
     tot = 0
-    for j in range(m):
-        i = i0 + j
-        k = 0
-        if fl[j]:
-            k = _image_box(sx[i], sy[i], svx[i], svy[i], srho[i], seg, adj, R, hits, tx, ty, tvx, tvy,
-                           trho, box, c)
-        nimg[i] = k
-        tot += k
+    tol = 1e-9 * R       # flag a superset of write_images' own (exact, not fastmath) test
+    for i0 in range(a, b, CHUNK):
+        i1 = min(b, i0 + CHUNK)
+        m = i1 - i0
+        px = sx[i0:i1]; py = sy[i0:i1]; f = fl[:m]
+        for j in range(m):
+            f[j] = np.inf
+        for s in range(seg.shape[0]):
+            ax = seg[s, 0]; ay = seg[s, 1]; tx_ = seg[s, 4]; ty_ = seg[s, 5]
+            nx = seg[s, 6]; ny = seg[s, 7]; L = seg[s, 8]
+            for j in range(m):
+                rx = px[j] - ax; ry = py[j] - ay
+                d = rx * nx + ry * ny
+                t = rx * tx_ + ry * ty_
+                f[j] = min(f[j], max(abs(d) - R, max(-t, t - L)))   # <= 0: |d| <= R, 0 <= t <= L
+        x0 = np.inf; y0 = np.inf; x1 = -np.inf; y1 = -np.inf
+        for j in range(m):
+            x0 = min(x0, px[j]); x1 = max(x1, px[j])
+            y0 = min(y0, py[j]); y1 = max(y1, py[j])
+        box[c, 0] = x0; box[c, 1] = y0; box[c, 2] = x1; box[c, 3] = y1
+        for j in range(m):
+            i = i0 + j
+            k = 0
+            if f[j] <= tol:
+                k = _image_box(sx[i], sy[i], svx[i], svy[i], srho[i], seg, adj, R, hits, tx, ty,
+                               tvx, tvy, trho, box, c)
+            nimg[i] = k
+            tot += k
     return tot
+
+
+@njit(fastmath=True, error_model="numpy", cache=True)
+def _advance_chunk(a, b, x, v, acc, rho, drho, xs, p, p_last, rho_last, honour, rho0, bb, gamma,
+                   eps, dt, seg, dmin, vh, rhoh, sx, sy, svx, svy, srho, xo, yo, fl):
+    """Step 1 for the owned particles [a, b) (one chunk): overwrite check, kick, drift,
+    safeguard (only where the drift may cross a segment's line), predict into the sources."""
+    nseg = seg.shape[0]
+    tol = 1e-9 * dmin
+    for i0 in range(a, b, CHUNK):
+        i1 = min(b, i0 + CHUNK)
+        m = i1 - i0
+        if honour:
+            pv = p[i0:i1]; plv = p_last[i0:i1]; rv = rho[i0:i1]; rlv = rho_last[i0:i1]
+            k = 0
+            for j in range(m):          # a vectorisable count first: overwrites are rare
+                k += (pv[j] != plv[j]) & (rv[j] == rlv[j])
+            if k:
+                for i in range(i0, i1):
+                    honour_overwrite_one(i, p, p_last, rho, rho_last, rho0, bb, gamma)
+        xv = x[i0:i1]; hv = vh[i0:i1]
+        qo = xo[:m]; ro = yo[:m]; f = fl[:m]
+        for j in range(m):
+            qo[j], ro[j] = kick_drift_one(i0 + j, x, v, acc, rho, drho, xs, eps, dt, vh, rhoh)
+        if nseg > 0:
+            for j in range(m):
+                f[j] = np.inf
+            for s in range(nseg):
+                ax = seg[s, 0]; ay = seg[s, 1]; nx = seg[s, 6]; ny = seg[s, 7]
+                for j in range(m):
+                    d0 = nx * (qo[j] - ax) + ny * (ro[j] - ay)
+                    d1 = nx * (xv[j, 0] - ax) + ny * (xv[j, 1] - ay)
+                    # <= 0 where the drift may cross the segment's line (a superset of
+                    # safeguard_one's exact test)
+                    f[j] = min(f[j], min(d0 * d1, abs(d1) - tol))
+            for j in range(m):
+                if f[j] <= 0.0:
+                    qx, qy, ux, uy, hit = safeguard_one(qo[j], ro[j], xv[j, 0], xv[j, 1], hv[j, 0],
+                                                        hv[j, 1], seg, dmin)
+                    xv[j, 0] = qx; xv[j, 1] = qy; hv[j, 0] = ux; hv[j, 1] = uy
+        px = sx[i0:i1]; py = sy[i0:i1]; pvx = svx[i0:i1]; pvy = svy[i0:i1]; pr = srho[i0:i1]
+        for j in range(m):
+            px[j] = xv[j, 0]; py[j] = xv[j, 1]
+            pvx[j], pvy[j], pr[j] = predict_one(i0 + j, vh, rhoh, acc, drho, dt)
 
 
 @kernel(fastmath=True, error_model="numpy", cache=True)
@@ -79,48 +134,24 @@ def advance(x, v, a, rho, drho, xs, p, p_last, rho_last, honour, rho0, b, gamma,
             vh, rhoh, sx, sy, svx, svy, srho, count, adj, R, nimg, box, cnt, nthreads, ctr):
     """Step 1 (module docstring) for the n owned particles; x, vh modified/written in place.
     With ``count``: nimg[i] (images per particle), box[c] (bbox of chunk c's particles and
-    images) and cnt[c] (images of chunk c).  Each chunk runs as short vectorisable loops."""
+    images) and cnt[c] (images of chunk c)."""
     n = x.shape[0]
     nch = (n + CHUNK - 1) // CHUNK
-    nseg = seg.shape[0]
     hbuf = np.empty((nthreads, MAX_HITS), np.int64)      # per-thread scratch (see rates.pair_rows)
     tbuf = np.empty((nthreads, 5, MAX_IMAGES))
-    obuf = np.empty((nthreads, 2, CHUNK))
-    fbuf = np.empty((nthreads, CHUNK), np.bool_)
+    obuf = np.empty((nthreads, 3, CHUNK))
     for t in prange(nthreads):
         hits = hbuf[t]
         tx = tbuf[t, 0]; ty = tbuf[t, 1]; tvx = tbuf[t, 2]; tvy = tbuf[t, 3]; trho = tbuf[t, 4]
-        xo = obuf[t, 0]; yo = obuf[t, 1]; fl = fbuf[t]
+        xo = obuf[t, 0]; yo = obuf[t, 1]; fl = obuf[t, 2]
         while True:
             c = fetch_add(ctr, 0, 1)
             if c >= nch:
                 break
             i0 = c * CHUNK
             i1 = min(n, i0 + CHUNK)
-            m = i1 - i0
-            if honour:
-                for i in range(i0, i1):
-                    honour_overwrite_one(i, p, p_last, rho, rho_last, rho0, b, gamma)
-            for j in range(m):
-                xo[j], yo[j] = kick_drift_one(i0 + j, x, v, a, rho, drho, xs, eps, dt, vh, rhoh)
-            if nseg > 0:
-                for j in range(m):
-                    fl[j] = False
-                for s in range(nseg):
-                    ax = seg[s, 0]; ay = seg[s, 1]; nx = seg[s, 6]; ny = seg[s, 7]
-                    for j in range(m):
-                        d0 = nx * (xo[j] - ax) + ny * (yo[j] - ay)
-                        d1 = nx * (x[i0 + j, 0] - ax) + ny * (x[i0 + j, 1] - ay)
-                        fl[j] = fl[j] | (d0 * d1 <= 0.0)
-                for j in range(m):
-                    if fl[j]:
-                        i = i0 + j
-                        qx, qy, ux, uy, hit = safeguard_one(xo[j], yo[j], x[i, 0], x[i, 1], vh[i, 0],
-                                                            vh[i, 1], seg, dmin)
-                        x[i, 0] = qx; x[i, 1] = qy; vh[i, 0] = ux; vh[i, 1] = uy
-            for i in range(i0, i1):
-                sx[i] = x[i, 0]; sy[i] = x[i, 1]
-                svx[i], svy[i], srho[i] = predict_one(i, vh, rhoh, a, drho, dt)
+            _advance_chunk(i0, i1, x, v, a, rho, drho, xs, p, p_last, rho_last, honour, rho0, b,
+                           gamma, eps, dt, seg, dmin, vh, rhoh, sx, sy, svx, svy, srho, xo, yo, fl)
             if count:
                 cnt[c] = _count_chunk(i0, i1, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx,
                                       tvy, trho, fl, nimg, box, c)
@@ -132,7 +163,7 @@ def mirror_count(sx, sy, svx, svy, srho, nb, seg, adj, R, nimg, box, cnt, nthrea
     nch = (nb + CHUNK - 1) // CHUNK
     hbuf = np.empty((nthreads, MAX_HITS), np.int64)
     tbuf = np.empty((nthreads, 5, MAX_IMAGES))
-    fbuf = np.empty((nthreads, CHUNK), np.bool_)
+    fbuf = np.empty((nthreads, CHUNK))
     for t in prange(nthreads):
         hits = hbuf[t]
         tx = tbuf[t, 0]; ty = tbuf[t, 1]; tvx = tbuf[t, 2]; tvy = tbuf[t, 3]; trho = tbuf[t, 4]

@@ -219,6 +219,31 @@ def test_rayleigh_damping_log_decrement():
     assert abs(b0 / (2 * w2) + b1 * w2 / 2 - zeta) < 1e-12
 
 
+def _first_peak(zeta, material="saint_venant_kirchhoff", dt=1.0e-4, t_end=0.06):
+    """The gate under a 1.1 kPa pressure on its upstream face, ramped over 0.02 s (about a
+    quarter period): largest tip deflection up to t_end (the first peak, near 0.045 s)."""
+    load = [Load("left", (1100.0, 0.0), 0.02)]
+    S = StructureSolver(gate(loads=load, zeta=zeta, material=material), (0.0, 0.0), MPI.COMM_WORLD)
+    peak = 0.0
+    for n in range(int(round(t_end / dt))):
+        S.step(dt, (n + 1) * dt)
+        peak = max(peak, S.probe(TIP, "displacement", "x"))
+    return peak
+
+
+def test_damping_objective_at_large_rotation():
+    """Stiffness-proportional damping must not act on the rotation of a strongly bent gate
+    (material.damping_P).  Tip 58 mm (the gate turned by ~45 degrees): the first peak with
+    zeta = 2 % is within 1-8 % below the undamped one (a linear oscillator with zeta = 2 % loses
+    about pi zeta ~ 6 % per half period, less over the rise to the first peak).  The constant
+    b1 K0 v failed this: 29.4 mm against 59.0 mm, a creeping overdamped response."""
+    p0 = _first_peak(0.0)
+    p2 = _first_peak(0.02)
+    print(f"first peak: zeta 0 {p0 * 1e3:.2f} mm, zeta 2 % {p2 * 1e3:.2f} mm, ratio {p2 / p0:.4f}")
+    assert p0 > 0.05
+    assert 0.92 < p2 / p0 < 0.99
+
+
 def test_newton_modes_agree():
     """Modified Newton with factor reuse ("auto") and full Newton give the same trajectory
     (dt = 2e-5 s as in a coupled run, 40 steps, zeta = 2 %, gravity): within 1e-8 of the

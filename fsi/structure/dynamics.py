@@ -2,13 +2,15 @@
 
 Equation of motion (METHOD.md Sec. 2, paper Eq. 12) in the nonlinear form
 
-    M a + C v + f_int(u) = f_ext(t),      C = b0 M + b1 K0          (Eq. 13)
+    M a + C v + f_int(u) = f_ext(t),      C v = b0 M v + b1 f_d(u, v)     (Eq. 13)
 
-with consistent mass M, K0 the tangent stiffness at u = 0 (the matrix of the
-eigenproblem the damping is fitted on), f_int(u) = int P(F(u)) : Grad w dX.
-C is kept constant (linear viscous damping, as in Eq. 12-13); its stiffness part
-then also acts on rigid rotations, which is negligible for the small damping
-ratios and moderate rotations of the gates this code is for.
+with consistent mass M and f_int(u) = int P(F(u)) : Grad w dX.  The stiffness-proportional
+part is the force of a viscous stress on the rate of the Green-Lagrange strain
+(fsi.structure.material.damping_P): f_d(u, v) = K0 v at u = 0, with K0 the tangent stiffness
+at u = 0 (the matrix of the eigenproblem the damping is fitted on), but it leaves rigid
+rotations undamped.  (The constant b1 K0 v, the literal linear form of Eq. 13, was used
+before: at the Antoci gate's rotations it damps bending like stretching and overdamped the
+gate even at zeta = 0.5 %.)
 
 Both integrators are written as: the Newton unknown is U = u_{n+1}; the
 displacement, velocity and acceleration at which the equation is enforced (the
@@ -18,7 +20,8 @@ displacement, velocity and acceleration at which the equation is enforced (the
 
 with k_* combinations of (u_n, v_n, a_n); the step's effective tangent is
 
-    K_eff = dR/dU = cU_u K_T(u_eq) + (cU_a + b0 cU_v) M + b1 cU_v K0.
+    K_eff = dR/dU = cU_u K_T(u_eq) + (cU_a + b0 cU_v) M
+                    + b1 (cU_u df_d/du + cU_v df_d/dv)(u_eq, v_eq).
 
 After convergence, v_{n+1}, a_{n+1} follow from U by the integrator's update
 (another pair of affine maps).  Coefficients are :class:`Affine` objects.

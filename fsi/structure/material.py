@@ -97,3 +97,31 @@ def first_piola(name: str, F, lmbda, mu):
 def strain_energy(name: str, F, lmbda, mu):
     """psi(F) of the named material."""
     return _PSI[name](F, lmbda, mu)
+
+
+def damping_P(name: str, F, Gv, lmbda, mu):
+    """First Piola stress of the stiffness-proportional part of Rayleigh damping, per unit b1
+    (paper Eq. 13, C = b0 M + b1 K, written as a rate-dependent stress so that it stays
+    objective at large rotations):
+
+        E_dot = sym(F^T Grad v)                   rate of the Green-Lagrange strain
+        S_d   = lambda tr(E_dot) I + 2 mu E_dot   (the reference elastic tangent on E_dot)
+        P_d   = F S_d
+
+    At F = I this is exactly the force K0 v of the linear stiffness at u = 0, so the modal
+    damping fit (dynamics.rayleigh_coefficients) holds for small motions; a rigid rotation
+    (E_dot = 0) is not damped at any angle.  The constant matrix b1 K0 v instead resists
+    rotated bending like stretching: measured on the Antoci gate under a suddenly applied
+    1.1 kPa load (tip 37 mm), zeta = 0.5 % with K0 gave a creeping, overdamped response with
+    no overshoot at all, where b0 M alone (zeta = 2 %) oscillates as it should.  The same
+    viscous stress as Abaqus' stiffness-proportional material damping (beta_R D^el : strain
+    rate; Abaqus Analysis User's Guide, "Material damping") and Kelvin-Voigt viscoelasticity
+    in the total Lagrangian form (Holzapfel 2000, Sec. 6.9).  For the "linear" material,
+    which is only for small rotations anyway, F = I: S_d = sigma(sym Grad v), i.e. K0 v."""
+    d = F.ufl_shape[0]
+    I = ufl.Identity(d)
+    if name == "linear":
+        Ed = ufl.sym(Gv)
+        return lmbda * ufl.tr(Ed) * I + 2.0 * mu * Ed
+    Ed = ufl.sym(F.T * Gv)
+    return F * (lmbda * ufl.tr(Ed) * I + 2.0 * mu * Ed)

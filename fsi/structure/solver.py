@@ -6,8 +6,10 @@ integrators and the damping fit in :mod:`fsi.structure.dynamics`):
     M a + C v + f_int(u) = f_ext(t),     f_int(u) = int_Omega0 P(F(u)) : Grad w dX
     f_ext = int rho g . w dX + sum_loads s(t) int_edge T . w dS        (dead loads)
 
-    M = int rho du . w dX (consistent),  C = b0 M + b1 K0 (Rayleigh, Eq. 13),
-    K0 = d f_int/du at u = 0.  Newton on K_eff = dR/dU (see dynamics.py).
+    M = int rho du . w dX (consistent),  C v = b0 M v + b1 f_d(u, v) (Rayleigh, Eq. 13),
+    f_d = int P_d(F, Grad v) : Grad w dX the objective form of K0 v (material.damping_P;
+    equal to K0 v at u = 0, no damping of rigid rotations), K0 = d f_int/du at u = 0 (the
+    eigenproblem of the damping fit).  Newton on K_eff = dR/dU (see dynamics.py).
 
 Quadrature: 2k-point-degree Gauss (2x2 for Q1, 3x3 for Q2): exact for the mass and
 the linear stiffness; Q1 is thus fully integrated and shear-locks in bending
@@ -16,7 +18,7 @@ as in the paper (METHOD.md: "about 10 % too stiff" at 4 cells through the thickn
 Performance: the forms are compiled once (material constants are dolfinx
 Constants, so one JIT kernel serves every case); the matrices K_eff, M, K0, the
 vectors and the MUMPS KSP are created once and refilled.  Per Newton iteration
-the cost is one vector assembly of f_int, two mat-vecs (M, K0) and one
+the cost is one vector assembly of f_int (+ f_d), one mat-vec (M) and one
 back-substitution; the tangent is re-assembled and re-factorised only when
 needed (``newton``):
 
@@ -114,6 +116,7 @@ class StructureSolver:
         self.un, self.vn, self.an = func("u_n"), func("v_n"), func("a_n")
         wilson = cfg.integrator == "wilson"
         self.ueq = func("u_eq") if wilson else self.u
+        self.veq = func("v_eq")           # velocity at the equation point (damping)
 
         # ---------------------------------------------------------------- clamps
         fdim = msh.topology.dim - 1
@@ -180,6 +183,26 @@ class StructureSolver:
         if analysis == "dynamic" and cfg.damping_ratio > 0.0:
             w1, w2 = 2.0 * np.pi * self.natural_frequencies[:2]
             self.rayleigh = dynamics.rayleigh_coefficients(cfg.damping_ratio, w1, w2)
+        self._damp = self.rayleigh[1] != 0.0
+        if self._damp:
+            # stiffness-proportional damping as a viscous stress (material.damping_P): the
+            # residual's form gains b1 f_d(u_eq, v_eq), the tangent its derivatives in U
+            # through u_eq (cu) and v_eq (cvd); f_d alone at (u_d, v_d) for the initial
+            # acceleration and the energy account
+            self._b1 = compat.constant(msh, float(self.rayleigh[1]))
+            self._cvd = compat.constant(msh, 0.0)
+            Pd = material.damping_P(cfg.material, F, ufl.grad(self.veq), self._lmbda, self._mu)
+            r_damp = self._b1 * ufl.inner(Pd, ufl.grad(w)) * dx
+            self._f_dyn_form = compat.form(r_int + r_damp, jit)
+            self._tangent_dyn_form = compat.form(
+                self._cu * ufl.derivative(r_int + r_damp, self.ueq, du)
+                + self._cvd * ufl.derivative(r_damp, self.veq, du), jit)
+            self._ud, self._vd = func("u_d"), func("v_d")
+            Pdd = material.damping_P(cfg.material, ufl.Identity(2) + ufl.grad(self._ud),
+                                     ufl.grad(self._vd), self._lmbda, self._mu)
+            self._f_damp_form = compat.form(self._b1 * ufl.inner(Pdd, ufl.grad(w)) * dx, jit)
+            self._f_d = compat.create_vector(self._f_damp_form)
+            self._tangent_veq = np.zeros(self._nown)
         self.t = 0.0
         self.steps = 0
         self._coef_cache = {}
@@ -251,9 +274,8 @@ class StructureSolver:
         rhs = self._f_ext(self.t) - self._f_int.array
         if self.rayleigh[1] or self.rayleigh[0]:
             self._w.array[:] = self.v.x.array[:self._nown]
-            self.K0.mult(self._w, self._tmp)
             self.M.mult(self._w, b)
-            rhs -= self.rayleigh[1] * self._tmp.array + self.rayleigh[0] * b.array
+            rhs -= self.rayleigh[0] * b.array + self._damping_force(self.u, self.v)
         rhs[self._bc_local] = 0.0
         b.array[:] = rhs
         ksp = self._lu(M1, "fsi_structure_mass_")
@@ -264,6 +286,14 @@ class StructureSolver:
         ksp.destroy()
         M1.destroy()
         self.timings["assembly"] += time.perf_counter() - t0
+
+    def _damping_force(self, u, v) -> np.ndarray:
+        """b1 f_d(u, v) (owned entries; material.damping_P), zeros without damping."""
+        if not self._damp:
+            return np.zeros(self._nown)
+        self._ud.x.array[:] = u.x.array
+        self._vd.x.array[:] = v.x.array
+        return compat.assemble_vector_into(self._f_d, self._f_damp_form).array.copy()
 
     # ==================================================================== modal
     @property
@@ -296,14 +326,14 @@ class StructureSolver:
         c.u_eq.known(un, vn, an, out=self._ku)
         c.v_eq.known(un, vn, an, out=self._kv)
         c.a_eq.known(un, vn, an, out=self._ka)
-        b0, b1 = self.rayleigh
+        b0 = self.rayleigh[0]
         np.multiply(self._kv, b0, out=self._kav)
         self._kav += self._ka
         self._cav = c.a_eq.cU + b0 * c.v_eq.cU            # coefficient of U in a_eq + b0 v_eq
-        self._cv = c.v_eq.cU
         self._cm = self._cav                              # of M in K_eff
-        self._ck = b1 * c.v_eq.cU                         # of K0 in K_eff
         self._cu.value = c.u_eq.cU
+        if self._damp:
+            self._cvd.value = c.v_eq.cU
         c.predictor.known(un, vn, an, out=self.u.x.array)
         self._sync_ueq()
         w0, w1 = c.load_weights
@@ -316,15 +346,20 @@ class StructureSolver:
         self._static_factor = None
 
     def _sync_ueq(self):
+        """u_eq and v_eq (damping) from the current U (affine maps of begin_step)."""
         if self.ueq is not self.u:
             np.multiply(self.u.x.array, self._cu.value, out=self.ueq.x.array)
             self.ueq.x.array[:] += self._ku
+        if self._damp:
+            np.multiply(self.u.x.array, self._cvd.value, out=self.veq.x.array)
+            self.veq.x.array[:] += self._kv
 
     def _assemble_residual(self) -> float:
-        """r = f_eq - f_int(u_eq) - M (a_eq + b0 v_eq) - b1 K0 v_eq, 0 on clamped rows;
-        returns ||f_int|| (for the convergence scale)."""
+        """r = f_eq - f_int(u_eq) - M (a_eq + b0 v_eq) - b1 f_d(u_eq, v_eq), 0 on clamped
+        rows; returns ||f_int + b1 f_d|| (for the convergence scale)."""
         t0 = time.perf_counter()
-        compat.assemble_vector_into(self._f_int, self._f_int_form)
+        dyn = self._static_factor is None
+        compat.assemble_vector_into(self._f_int, self._f_dyn_form if (dyn and self._damp) else self._f_int_form)
         fint = self._f_int.array
         r = self._r.array
         np.subtract(self._feq, fint, out=r)
@@ -335,28 +370,23 @@ class StructureSolver:
             w += self._kav[:self._nown]
             self.M.mult(self._w, self._tmp)
             r -= self._tmp.array
-            b1 = self.rayleigh[1]
-            if b1:
-                w = self._w.array
-                np.multiply(U, self._cv, out=w)
-                w += self._kv[:self._nown]
-                self.K0.mult(self._w, self._tmp)
-                r -= b1 * self._tmp.array
         r[self._bc_local] = 0.0
         nf = self._norm(fint)
         self.timings["assembly"] += time.perf_counter() - t0
         return nf
 
     def _assemble_tangent(self):
-        """K_eff = cu K_T(u_eq) + cm M + ck K0 with clamped rows/columns identity."""
+        """K_eff = cu K_T(u_eq) + cm M + b1 (cu d/du_eq + cvd d/dv_eq) f_d, with clamped
+        rows/columns identity."""
         t0 = time.perf_counter()
-        compat.assemble_matrix_into(self.K, self._tangent_form, self.bcs, 1.0)
-        if self._static_factor is None:
-            if self._cm:
-                self.K.axpy(self._cm, self.M, _SAME)
-            if self._ck:
-                self.K.axpy(self._ck, self.K0, _SAME)
+        dyn = self._static_factor is None
+        form = self._tangent_dyn_form if (dyn and self._damp) else self._tangent_form
+        compat.assemble_matrix_into(self.K, form, self.bcs, 1.0)
+        if dyn and self._cm:
+            self.K.axpy(self._cm, self.M, _SAME)
         self._tangent_ueq[:] = self.ueq.x.array[:self._nown]
+        if self._damp:
+            self._tangent_veq[:] = self.veq.x.array[:self._nown]
         self.timings["assembly"] += time.perf_counter() - t0
 
     def assemble(self, matrix: bool = True):
@@ -407,7 +437,7 @@ class StructureSolver:
     # ==================================================================== energy
     def _account_energy(self):
         """Work done over the step just solved (trapezoidal in time):
-        damping  D += dt v_m^T C v_m,  C = b0 M + b1 K0,  v_m = (v_n + v_{n+1})/2;
+        damping  D += dt v_m^T (b0 M v_m + b1 f_d(u_m, v_m)),  u_m, v_m the step's means;
         tractions W += f_t(t_m) . (u_{n+1} - u_n)  (gravity is in the potential energy)."""
         n = self._nown
         b0, b1 = self.rayleigh
@@ -416,9 +446,10 @@ class StructureSolver:
             w[:] = 0.5 * (self.vn.x.array[:n] + self.v.x.array[:n])
             self.M.mult(self._w, self._tmp)
             cv = b0 * self._tmp.array.copy()
-            if b1:
-                self.K0.mult(self._w, self._tmp)
-                cv += b1 * self._tmp.array
+            if self._damp:
+                self._ud.x.array[:] = 0.5 * (self.un.x.array + self.u.x.array)
+                self._vd.x.array[:] = 0.5 * (self.vn.x.array + self.v.x.array)
+                cv += compat.assemble_vector_into(self._f_d, self._f_damp_form).array
             self._damping_work += self._dt * self.comm.allreduce(float(np.dot(w, cv)))
         if self.cfg.loads:
             tm = 0.5 * (self.t + self._t_new)
@@ -642,6 +673,7 @@ class StructureSolver:
                 "a": self.a.x.array[:n].copy(), "t": np.array([self.t]),
                 "steps": np.array([self.steps], dtype=np.int64),
                 "factor_dt": np.array([fdt]), "factor_ueq": self._tangent_ueq.copy(),
+                "factor_veq": (self._tangent_veq if self._damp else np.zeros(0)).copy(),
                 "works": np.array([self._damping_work, self._external_work])}
 
     def set_state(self, state: dict):
@@ -659,17 +691,24 @@ class StructureSolver:
         self._factor_dt = None
         if fdt > 0.0:                     # rebuild the factorisation the run was using
             c = self._coefficients(fdt)
-            b1 = self.rayleigh[1]
             self._dt = fdt
             self._cm = c.a_eq.cU + self.rayleigh[0] * c.v_eq.cU
-            self._ck = b1 * c.v_eq.cU
             self._cu.value = c.u_eq.cU
             self._static_factor = None
             saved = self.ueq.x.array.copy()
             self.ueq.x.array[:n] = state["factor_ueq"]
             compat.scatter_forward(self.ueq)
+            fveq = state.get("factor_veq")
+            if self._damp:
+                self._cvd.value = c.v_eq.cU
+                vsaved = self.veq.x.array.copy()
+                if fveq is not None and len(fveq) == n:
+                    self.veq.x.array[:n] = fveq
+                    compat.scatter_forward(self.veq)
             self._assemble_tangent()
             self._factorise()
             self.ueq.x.array[:] = saved
+            if self._damp:
+                self.veq.x.array[:] = vsaved
             self._factor_dt = fdt
         self._sync_ueq() if self._in_step else None

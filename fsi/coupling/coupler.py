@@ -12,7 +12,12 @@ docs/INTERFACES.md.  ``step(dt, t_new)`` is called after ``F.step(dt)`` and repl
    (a contact with λ < 0, i.e. pulling, is released; a released one whose gap would fall
    below its target is re-activated; at most ``cfg.max_active_set_iter`` passes);
    S.apply_increment(δU); until the structural residual including the contact forces,
-   ‖r − Ws^T λ‖, is below 1e-8 of the step's force scale (or δU stagnates at round-off).
+   ‖r − Ws^T λ‖, is below 1e-8 of the step's force scale, or the last correction max|δU| is
+   below 1e-9 of the displacement scale max(largest surface displacement, the step's first
+   increment).  (The residual alone stalls near a round-off floor of a bending structure: at
+   the Antoci gate a third solve was needed in most steps with a kept factorisation, to move
+   the structure by ~1e-12 m, i.e. 1e-11 of its displacement; the corrections contract by
+   ≤ 0.1 per iteration, so stopping leaves an error ≤ 1e-10 of the displacement.)
    n, ξ, A, B are frozen at detection during the step (the paper's iterate i−1).
    Clamped points (``Surface.fixed``) have a prescribed zero increment: their coefficients
    in the contact rows are zeroed, so the contact share of a clamped node goes to the
@@ -62,6 +67,7 @@ class Coupler:
 
     def __init__(self, cfg, S, F, comm, dt, gravity=None, v_max=None, method="auto",
                  factor="auto", newton_rtol=1e-8, newton_maxit=25, set_acceleration=False,
+                 newton_utol=1e-9,
                  structure_comm=None):
         self.cfg, self.S, self.F, self.comm = cfg, S, F, comm
         # the structure's ranks: comm (distributed), or COMM_SELF on every rank (a replicated
@@ -70,6 +76,7 @@ class Coupler:
         self.method = method
         self.system = make_system(self.scomm, method, factor)
         self.newton_rtol, self.newton_maxit = newton_rtol, newton_maxit
+        self.newton_utol = newton_utol
         self.set_acceleration = set_acceleration
         self.friction = float(getattr(cfg, "friction", 0.0) or 0.0)
         self.max_as = int(getattr(cfg, "max_active_set_iter", 20) or 20)
@@ -209,6 +216,8 @@ class Coupler:
         rn_prev = math.inf
         if wood and self.system.lu is not None:
             self.system.new_step(dofs)
+        # displacement scale of the increment test (module doc, step 3)
+        uscale = float(np.abs(surf.points - surf.points_ref).max()) if len(surf.points) else 0.0
         for it in range(self.newton_maxit + 1):
             if wood:
                 need = self.system.lu is None or self.system.dt != dt or self._refresh_next
@@ -225,8 +234,8 @@ class Coupler:
             # force scale: the step's initial residual or the contact force, floored by
             # 1e-3 × the largest initial residual of the run so far (a step whose predictor
             # is already nearly exact, r0 ~ round-off, would otherwise chase round-off)
-            elif (rn <= self.newton_rtol * max(r0, fcn, 1e-3 * self._r0_max) or du <= 1e-12 * du0
-                  or it == self.newton_maxit):
+            elif (rn <= self.newton_rtol * max(r0, fcn, 1e-3 * self._r0_max)
+                  or du <= self.newton_utol * max(uscale, du0) or it == self.newton_maxit):
                 break
             if wood and it >= 1 and rn > 0.1 * rn_prev and rn > 1e-6 * max(r0, fcn) and not need:
                 # the frozen tangent no longer contracts well: refresh it at this iterate

@@ -116,7 +116,6 @@ class StructureSolver:
         self.un, self.vn, self.an = func("u_n"), func("v_n"), func("a_n")
         wilson = cfg.integrator == "wilson"
         self.ueq = func("u_eq") if wilson else self.u
-        self.veq = func("v_eq")           # velocity at the equation point (damping)
 
         # ---------------------------------------------------------------- clamps
         fdim = msh.topology.dim - 1
@@ -189,6 +188,7 @@ class StructureSolver:
             # residual's form gains b1 f_d(u_eq, v_eq), the tangent its derivatives in U
             # through u_eq (cu) and v_eq (cvd); f_d alone at (u_d, v_d) for the initial
             # acceleration and the energy account
+            self.veq = func("v_eq")       # velocity at the equation point
             self._b1 = compat.constant(msh, float(self.rayleigh[1]))
             self._cvd = compat.constant(msh, 0.0)
             Pd = material.damping_P(cfg.material, F, ufl.grad(self.veq), self._lmbda, self._mu)
@@ -275,7 +275,7 @@ class StructureSolver:
         if self.rayleigh[1] or self.rayleigh[0]:
             self._w.array[:] = self.v.x.array[:self._nown]
             self.M.mult(self._w, b)
-            rhs -= self.rayleigh[0] * b.array + self._damping_force(self.u, self.v)
+            rhs -= self.rayleigh[0] * b.array + self._damping_force(self.u.x.array, self.v.x.array)
         rhs[self._bc_local] = 0.0
         b.array[:] = rhs
         ksp = self._lu(M1, "fsi_structure_mass_")
@@ -287,12 +287,13 @@ class StructureSolver:
         M1.destroy()
         self.timings["assembly"] += time.perf_counter() - t0
 
-    def _damping_force(self, u, v) -> np.ndarray:
-        """b1 f_d(u, v) (owned entries; material.damping_P), zeros without damping."""
+    def _damping_force(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """b1 f_d(u, v) (owned entries; material.damping_P) for local arrays u, v (ghosts
+        included), zeros without damping."""
         if not self._damp:
             return np.zeros(self._nown)
-        self._ud.x.array[:] = u.x.array
-        self._vd.x.array[:] = v.x.array
+        self._ud.x.array[:] = u
+        self._vd.x.array[:] = v
         return compat.assemble_vector_into(self._f_d, self._f_damp_form).array.copy()
 
     # ==================================================================== modal
@@ -446,10 +447,8 @@ class StructureSolver:
             w[:] = 0.5 * (self.vn.x.array[:n] + self.v.x.array[:n])
             self.M.mult(self._w, self._tmp)
             cv = b0 * self._tmp.array.copy()
-            if self._damp:
-                self._ud.x.array[:] = 0.5 * (self.un.x.array + self.u.x.array)
-                self._vd.x.array[:] = 0.5 * (self.vn.x.array + self.v.x.array)
-                cv += compat.assemble_vector_into(self._f_d, self._f_damp_form).array
+            cv += self._damping_force(0.5 * (self.un.x.array + self.u.x.array),
+                                      0.5 * (self.vn.x.array + self.v.x.array))
             self._damping_work += self._dt * self.comm.allreduce(float(np.dot(w, cv)))
         if self.cfg.loads:
             tm = 0.5 * (self.t + self._t_new)

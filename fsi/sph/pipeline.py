@@ -28,7 +28,7 @@ from numba import njit, prange
 from fsi.sph.integrate import honour_overwrite_one, kick_drift_one, predict_one
 from fsi.sph.neighbours import cell_of
 from fsi.sph.parallel import CHUNK, fetch_add, kernel
-from fsi.sph.walls import MAX_HITS, MAX_IMAGES, safeguard_one, write_images
+from fsi.sph.walls import MAX_HITS, MAX_IMAGES, near_wall_measure, safeguard_one, write_images
 
 
 @njit(error_model="numpy", cache=True)
@@ -54,21 +54,12 @@ def _count_chunk(a, b, sx, sy, svx, svy, srho, seg, adj, R, hits, tx, ty, tvx, t
     """Images and bounding box of sources [a, b) (one chunk, c): a vectorisable pass per
     segment for the near-wall test and the box, the images only for the flagged sources."""
     tot = 0
-    tol = 1e-9 * R       # flag a superset of write_images' own (exact, not fastmath) test
+    tol = 1e-9 * R       # flag a superset of write_images' own (exact) test: walls.near_wall_measure
     for i0 in range(a, b, CHUNK):
         i1 = min(b, i0 + CHUNK)
         m = i1 - i0
         px = sx[i0:i1]; py = sy[i0:i1]; f = fl[:m]
-        for j in range(m):
-            f[j] = np.inf
-        for s in range(seg.shape[0]):
-            ax = seg[s, 0]; ay = seg[s, 1]; tx_ = seg[s, 4]; ty_ = seg[s, 5]
-            nx = seg[s, 6]; ny = seg[s, 7]; L = seg[s, 8]
-            for j in range(m):
-                rx = px[j] - ax; ry = py[j] - ay
-                d = rx * nx + ry * ny
-                t = rx * tx_ + ry * ty_
-                f[j] = min(f[j], max(abs(d) - R, max(-t, t - L)))   # <= 0: |d| <= R, 0 <= t <= L
+        near_wall_measure(sx, sy, i0, i1, seg, R, f)
         x0 = np.inf; y0 = np.inf; x1 = -np.inf; y1 = -np.inf
         for j in range(m):
             x0 = min(x0, px[j]); x1 = max(x1, px[j])

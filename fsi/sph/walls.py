@@ -30,6 +30,8 @@ import math
 import numpy as np
 from numba import njit
 
+from fsi.sph.parallel import CHUNK
+
 MAX_HITS = 8        # mirror segments per particle considered (corners need 2)
 
 
@@ -80,32 +82,36 @@ def _hits(x, y, seg, R, out):
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
+def near_wall_measure(sx, sy, a, b, seg, R, f):
+    """f[i - a] for the points i in [a, b): <= 0 where some segment has the point within R of
+    its line (|d| <= R, d = n.(x - A)) with the foot on it (0 <= t <= L): min over segments of
+    max(|d| - R, -t, t - L).  A float min/max pass, one segment at a time, written as a loop
+    over CHUNK-sized views (the shape LLVM vectorises, see fsi.sph.pipeline).  Computed with
+    fastmath, so callers flag f <= 1e-9 R: a superset of the exact test of :func:`_hits`,
+    which every flagged point then goes through."""
+    for i0 in range(a, b, CHUNK):
+        i1 = min(b, i0 + CHUNK)
+        m = i1 - i0
+        px = sx[i0:i1]; py = sy[i0:i1]; fv = f[i0 - a:i1 - a]
+        for j in range(m):
+            fv[j] = np.inf
+        for s in range(seg.shape[0]):
+            ax = seg[s, 0]; ay = seg[s, 1]; tx = seg[s, 4]; ty = seg[s, 5]
+            nx = seg[s, 6]; ny = seg[s, 7]; L = seg[s, 8]
+            for j in range(m):
+                rx = px[j] - ax; ry = py[j] - ay
+                d = rx * nx + ry * ny
+                t = rx * tx + ry * ty
+                fv[j] = min(fv[j], max(abs(d) - R, max(-t, t - L)))
+
+
+@njit(error_model="numpy", cache=True)
 def _near_any(bx, by, seg, R):
-    """Indices of the particles within R of the line of some segment and with their foot on
-    it (a vectorisable pass over the particles, one segment at a time)."""
+    """Indices of the particles flagged near a wall by :func:`near_wall_measure`."""
     n = bx.shape[0]
-    near = np.zeros(n, np.bool_)
-    for s in range(seg.shape[0]):
-        ax = seg[s, 0]; ay = seg[s, 1]; tx = seg[s, 4]; ty = seg[s, 5]
-        nx = seg[s, 6]; ny = seg[s, 7]; L = seg[s, 8]
-        for i in range(n):
-            rx = bx[i] - ax; ry = by[i] - ay
-            d = rx * nx + ry * ny
-            t = rx * tx + ry * ty
-            near[i] = near[i] | ((abs(d) < R) & (t >= 0.0) & (t <= L))
-    return np.nonzero(near)[0]
-
-
-@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
-def near_wall(x, y, seg, R):
-    """Per-particle form of :func:`_near_any` (the same test, for the parallel kernels)."""
-    near = False
-    for s in range(seg.shape[0]):
-        rx = x - seg[s, 0]; ry = y - seg[s, 1]
-        d = rx * seg[s, 6] + ry * seg[s, 7]
-        t = rx * seg[s, 4] + ry * seg[s, 5]
-        near = near | ((abs(d) < R) & (t >= 0.0) & (t <= seg[s, 8]))
-    return near
+    f = np.empty(n)
+    near_wall_measure(bx, by, 0, n, seg, R, f)
+    return np.nonzero(f <= 1e-9 * R)[0]
 
 
 MAX_IMAGES = MAX_HITS + MAX_HITS * (MAX_HITS - 1) // 2     # singles + corner doubles

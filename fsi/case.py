@@ -129,8 +129,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "probe": {
         "name": Key("str", required=True),
         "quantity": Key("str", required=True,
-                        choices=("displacement", "velocity", "water_level", "pressure")),
-        "point": Key("points1", required=True),
+                        choices=("displacement", "velocity", "water_level", "pressure",
+                                 "fluid_force", "fluid_moment")),
+        "point": Key("points1"),     # required by every quantity but fluid_force (checked in validate)
         "component": Key("str", "x", choices=("x", "y")),
     },
 }
@@ -237,7 +238,7 @@ class CouplingConfig:
 class Probe:
     name: str
     quantity: str
-    point: tuple[float, ...]     # (x, y), or (x,) for water_level
+    point: tuple[float, ...] | None   # (x, y), (x,) for water_level, None for fluid_force
     component: str
 
 
@@ -481,7 +482,13 @@ def validate(tree: dict, source: str = "") -> Case:
             raise CaseError(f"probe[{i}].quantity", p.quantity, "a fluid quantity: this scene has no [structure]")
         if p.quantity in ("water_level", "pressure") and fluid is None:
             raise CaseError(f"probe[{i}].quantity", p.quantity, "a structure quantity: this scene has no [fluid]")
-        if p.quantity != "water_level" and len(p.point) != 2:
+        if p.quantity in ("fluid_force", "fluid_moment") and not (fluid is not None and structure is not None):
+            raise CaseError(f"probe[{i}].quantity", p.quantity,
+                            "a quantity this scene has: fluid_force and fluid_moment need a fluid and a structure")
+        if p.point is None:
+            if p.quantity != "fluid_force":
+                raise CaseError(f"probe[{i}].point", None, "a value (this key is required)")
+        elif p.quantity != "water_level" and len(p.point) != 2:
             raise CaseError(f"probe[{i}].point", list(p.point), "a point [x, y]")
 
     if fluid is None and structure is None:

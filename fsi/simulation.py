@@ -117,10 +117,21 @@ class Simulation:
                 raise CaseError(f"probe[{i}].point", list(p.point), "a point inside the structure's reference shape")
 
     def probe_values(self) -> list[float]:
+        """One value per probe.  fluid_force and fluid_moment are the means of the fluid's
+        load on the structure over the interval since the previous row (the contact impulse
+        over that time: a single step's load is impulsive, one particle entering the layer)."""
         vals = []
+        load = None
+        if any(p.quantity in ("fluid_force", "fluid_moment") for p in self.case.probes):
+            load = self.coupler.take_load()
         for p in self.case.probes:
             if p.quantity in ("displacement", "velocity"):
                 vals.append(self.structure.probe(p.point, p.quantity, p.component))
+            elif p.quantity == "fluid_force":
+                vals.append(load[0] if p.component == "x" else load[1])
+            elif p.quantity == "fluid_moment":
+                Fx, Fy, Mz = load
+                vals.append(Mz - (p.point[0] * Fy - p.point[1] * Fx))
             else:
                 vals.append(self.fluid.probe(p))
         return vals

@@ -87,6 +87,8 @@ BAD = [
     (STRUCTURE.replace("youngs_modulus = 10.0e6\n", ""), [], ["structure.youngs_modulus", "required"]),
     (STRUCTURE, ["probe.0.quantity='pressure'"], ["probe[0].quantity", "this scene has no [fluid]"]),
     (STRUCTURE, ["runn.end_time=1"], ["runn", "did you mean [run]"]),
+    (STRUCTURE, ["probe.0.quantity='fluid_force'"], ["probe[0].quantity", "'fluid_force'", "need a fluid and a structure"]),
+    (COUPLED.replace("point = [0.2025, 0.0]\n", ""), ["probe.0.quantity='fluid_moment'"], ["probe[0].point", "required"]),
     (STRUCTURE, ["probe.0.point=[0.2, 0.0]"], ["probe[0].point", "[0.2, 0.0]", "inside the structure"]),
     (FLUID, ["fluid.spacing=0"], ["fluid.spacing", "positive spacing"]),
     (FLUID, ["fluid.spacing=-0.001"], ["fluid.spacing", "-0.001", "positive spacing"]),

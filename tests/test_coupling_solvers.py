@@ -229,6 +229,33 @@ def test_antoci_coarse_no_penetration(tmp_path, gate):
     assert d[:, 1].max() > 0.02
 
 
+def test_rigid_gate_carries_the_hydrostatic_load(tmp_path):
+    """The Antoci column (no gap) at rest against the gate made stiff (E = 1 GPa) at 4 mm:
+    the fluid_force and fluid_moment probes averaged over 0.1–0.2 s, after the start-up
+    (the first column starts half a spacing from the gate, outside the layer |d|, so the
+    load is zero for the first 5–10 ms and then overshoots), are the hydrostatic force
+    ρg(HL − L²/2) and its moment about the clamp ρg(HL²/2 − L³/6) for the measured upstream
+    level H, L = 0.079 m, within 5 %, and the lever arm M/F within 2 %.  Measured: 0.971 and
+    0.981 of them, lever 0.9 % long (2 mm: 0.984 / 0.987; 1 mm: 0.993 / 0.994): the
+    kernel truncated at the gate costs 1–3 % of the load, less under refinement."""
+    out = tmp_path / "rigid"
+    args = [CASES / "antoci_gate.toml", "--out", out]
+    for s_ in ["fluid.spacing=0.004", "run.dt=4e-5", "structure.geometry.cells=[1,8]",
+               "structure.youngs_modulus=1e9", "run.end_time=0.2"]:
+        args += ["--set", s_]
+    res = run_fsi(args, timeout=600)
+    assert res.returncode == 0, res.stderr
+    a = np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
+    w = a["time"] > 0.1
+    H, L, rho, g = a["water_level"][w].mean(), 0.079, 1000.0, 9.81
+    Fh, Mh = rho * g * (H * L - L * L / 2), rho * g * (H * L * L / 2 - L ** 3 / 6)
+    F, M = a["load_x"][w].mean(), a["load_moment"][w].mean()
+    print(f"rigid gate at 4 mm: F/Fh {F / Fh:.4f}, M/Mh {M / Mh:.4f}, lever {M / F / (Mh / Fh):.4f}")
+    assert abs(F / Fh - 1) < 0.05 and abs(M / Mh - 1) < 0.05
+    assert abs(M / F / (Mh / Fh) - 1) < 0.02
+    assert np.abs(a["tip_x"]).max() < 2.5e-3        # stiff: 1.3 mm at most (the 10 MPa gate: 40 mm)
+
+
 @pytest.mark.parametrize("partition", ["replicated", "distributed"])
 def test_antoci_one_rank_vs_two(tmp_path, partition):
     """The Antoci gate at 4 mm to t = 0.03 s on 1 rank (Woodbury system) and 2 ranks
@@ -250,6 +277,10 @@ def test_antoci_one_rank_vs_two(tmp_path, partition):
     diff = np.abs(d1[:, 1:3] - d2[:, 1:3]).max()
     print(f"{partition}: max tip difference 1 vs 2 ranks {diff / scale:.2e} of the excursion")
     assert diff < 1e-8 * scale, diff / scale
+    # the load on the gate (the contacts of both ranks): the same to 1e-6 of its largest value
+    lo = np.abs(d1[:, 4:6] - d2[:, 4:6]).max(axis=0) / np.abs(d1[:, 4:6]).max(axis=0)
+    print(f"{partition}: load x / moment difference {lo[0]:.2e} / {lo[1]:.2e} of their largest")
+    assert np.abs(d1[:, 4]).max() > 10.0 and np.all(lo < 1e-6), lo
     if partition == "replicated":
         # the two copies of the structure stay bitwise the same (checkpoint at step 1500)
         c0, c1 = (np.load(o2 / "checkpoint" / f"rank000{r}.npz") for r in (0, 1))

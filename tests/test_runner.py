@@ -19,6 +19,9 @@ FLUID_SET = ["fluid.spacing=0.005", "run.end_time=0.12", "run.output_every=0.004
              "run.frames_every=1.0"]
 # The Antoci gate alone, released from a sudden tip load: a few ms per step.
 STRUCT_SET = ["run.end_time=0.06", "structure.geometry.cells=[2, 10]"]
+# The coupled Antoci gate at 4 mm (900 particles), 1000 steps, with the load probes.
+COUPLED_SET = ["fluid.spacing=0.004", "run.dt=4e-5", "structure.geometry.cells=[1,8]",
+               "run.end_time=0.04", "run.output_every=0.001"]
 
 
 def _popen(args):
@@ -53,10 +56,11 @@ def _probes(path):
     return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
-@pytest.mark.parametrize("kind", ["fluid", "structure"])
+@pytest.mark.parametrize("kind", ["fluid", "structure", "coupled"])
 def test_resume_after_sigkill_matches_uninterrupted_run(tmp_path, kind):
-    case, sets = ((CASES / "dam_break.toml", FLUID_SET + ["run.checkpoint_every=100"]) if kind == "fluid" else
-                  (CASES / "cantilever_vibration.toml", STRUCT_SET + ["run.checkpoint_every=10"]))
+    case, sets = {"fluid": (CASES / "dam_break.toml", FLUID_SET + ["run.checkpoint_every=100"]),
+                  "structure": (CASES / "cantilever_vibration.toml", STRUCT_SET + ["run.checkpoint_every=10"]),
+                  "coupled": (CASES / "antoci_gate.toml", COUPLED_SET + ["run.checkpoint_every=100"])}[kind]
     full = tmp_path / "full"
     r = run_fsi([case, "--out", full, *_sets(sets)])
     assert r.returncode == 0, r.stderr
@@ -74,11 +78,14 @@ def test_resume_after_sigkill_matches_uninterrupted_run(tmp_path, kind):
     assert r.returncode == 0, f"stderr: {r.stderr!r}\nstdout: {r.stdout!r}\nsummary: {summary}"
     got = _probes(cut / "probes.csv")
     assert got.shape == ref.shape
-    # the same arithmetic in the same order: equal to round-off (1e-9 relative to the signal)
+    # the same arithmetic in the same order: equal to round-off (1e-9 relative to the signal);
+    # coupled, to the coupled Newton's tolerance (1e-8 of the force scale: the resumed run
+    # factorises its tangent afresh, so its iterates differ; measured 5e-9 on the load
+    # probes, 6e-11 on the tip)
     assert np.array_equal(np.isnan(got), np.isnan(ref))       # e.g. a water level over dry floor
     got, ref = np.nan_to_num(got), np.nan_to_num(ref)
     scale = np.abs(ref).max(axis=0) + 1e-300
-    assert np.max(np.abs(got - ref) / scale) < 1e-9
+    assert np.max(np.abs(got - ref) / scale) < (1e-7 if kind == "coupled" else 1e-9)
     s = json.loads((cut / "summary.json").read_text())
     assert s["status"] == "ok" and s["steps"] == json.loads((full / "summary.json").read_text())["steps"]
 

@@ -102,6 +102,7 @@ class Coupler:
         self._r0_max = 0.0
         self._steps = 0
         self._contacts_total = 0
+        self._load_int = np.zeros(4)   # ∫F_x, ∫F_y, ∫M_z dt and ∫dt since the last take_load()
         self.stats = {"momentum_imbalance": 0.0, "max_penetration": 0.0, "contacts": 0,
                       "newton_iterations": 0, "active_set_iterations": 0, "contacts_mean": 0.0,
                       "timings": {"coupling": 0.0, "detect": 0.0, "solve": 0.0, "update": 0.0,
@@ -328,6 +329,7 @@ class Coupler:
             imp = -dt * np.array([fd[xd].sum(), fd[yd].sum()])
         else:
             imp = np.zeros(2)
+        self._integrate_load(fd if C else None, surf, dt)
         pref = float((m * np.sqrt(np.einsum("ij,ij->i", v0, v0))).sum()) if k else 0.0
         pref = self._reduce(pref, MPI.SUM)
         imbalance = update.relative_mismatch(p_fluid, imp, 1e-12 * pref)
@@ -419,15 +421,49 @@ class Coupler:
             sq = self.scomm.allreduce(sq, op=MPI.SUM)
         return math.sqrt(sq[0]), math.sqrt(sq[1])
 
+    # ------------------------------------------------------------------ load on the structure
+    def _integrate_load(self, fd, surf, dt):
+        """Add this step's contact load to the time integral behind the fluid_force and
+        fluid_moment probes: the force the fluid puts on the structure is −Ws^T λ at the
+        surface nodes (each DOF once, clamped ones included: what the support takes is part
+        of the load), and its moment about the origin is Σ (x F_y − y F_x) at the nodes'
+        positions at the start of the step."""
+        if fd is not None:
+            rows = self._surface_rows(surf)
+            ix, iy = surf.dofs[rows, 0], surf.dofs[rows, 1]
+            fx, fy = -fd[ix], -fd[iy]
+            x = surf.points[rows]
+            self._load_int += dt * np.array([fx.sum(), fy.sum(), (x[:, 0] * fy - x[:, 1] * fx).sum(), 0.0])
+        self._load_int[3] += dt
+
+    def take_load(self):
+        """(F_x, F_y, M_z about the origin): the fluid's mean load on the structure since the
+        last call (per unit width: N/m and N·m/m; zero before the first step); resets the
+        integral.  A moment about a point p is M_z − (p_x F_y − p_y F_x)."""
+        Fx, Fy, Mz, T = self._load_int
+        self._load_int = np.zeros(4)
+        return (Fx / T, Fy / T, Mz / T) if T > 0 else (0.0, 0.0, 0.0)
+
+    def _surface_rows(self, surf):
+        """One surface row per distinct node (by its x DOF; cached: the topology is fixed)."""
+        key = id(surf.dofs)
+        if getattr(self, "_srows_key", None) != key:
+            self._srows = np.unique(surf.dofs[:, 0], return_index=True)[1]
+            self._srows_key = key
+        return self._srows
+
     # ------------------------------------------------------------------ restart
     def get_state(self):
         return {"steps": np.array([self._steps, self._contacts_total], dtype=np.int64),
                 "r0_max": np.array([self._r0_max]),
+                "load_integral": self._load_int.copy(),
                 "prev_points": (self._prev_points if self._prev_points is not None else np.zeros((0, 2)))}
 
     def set_state(self, state):
         self._steps, self._contacts_total = (int(v) for v in state["steps"])
         if "r0_max" in state:
             self._r0_max = float(np.asarray(state["r0_max"]).ravel()[0])
+        if "load_integral" in state:
+            self._load_int = np.asarray(state["load_integral"], dtype=float).ravel()[:4].copy()
         pp = np.asarray(state.get("prev_points", np.zeros((0, 2))))
         self._prev_points = pp if len(pp) else None

@@ -2,7 +2,8 @@
 
     python -m fsi.report [validation] [--spacings 4,2,1] [--gate-spacings 4,2,1] [--ranks 2]
                          [--runs runs] [--out report]
-    python -m fsi.report studies      # damping study (zeta = 0, 2, 5, 8 %) and cost vs |d| (Fig. 15)
+    python -m fsi.report studies      # damping study (zeta = 0, 2, 5, 8 %), what limits the Antoci
+                                      # comparison, the load on the gate, cost vs |d| (Fig. 15)
     python -m fsi.report stability    # the stability envelope (issue 5)
     python -m fsi.report all
 
@@ -343,6 +344,7 @@ def studies_report(args, runs: Path, out: Path, log=print) -> list[str]:
     if curves:
         md += ["", f"![damping]({plot_obstacle(curves, out, 'damping_study')})", ""]
     md += error_sources(args, runs, out, log)
+    md += gate_load(args, runs, out, log)
     # cost vs |d|: the paper's Fig. 15, 2000 steps of the Antoci gate
     log("[cost vs |d|]")
     md += ["### Cost against the layer depth |d| (Antoci gate, 2000 steps; the paper's Fig. 15)", "",
@@ -415,6 +417,97 @@ def error_sources(args, runs: Path, out: Path, log=print) -> list[str]:
     return md
 
 
+def hydrostatic_gate_load(H: float, L: float = 0.079, rho: float = 1000.0, g: float = 9.81):
+    """Force and moment about the clamp of the hydrostatic pressure ρg(H − y) on a vertical
+    gate 0 ≤ y ≤ L under water of depth H ≥ L (per unit width): ρg(HL − L²/2) and
+    ρg(HL²/2 − L³/6)."""
+    return rho * g * (H * L - L * L / 2), rho * g * (H * L * L / 2 - L ** 3 / 6)
+
+
+LOAD_WINDOWS = ((0.0, 0.04), (0.04, 0.08), (0.08, 0.12), (0.12, 0.16), (0.16, 0.2), (0.2, 0.28), (0.28, 0.36))
+
+
+def gate_load(args, runs: Path, out: Path, log=print) -> list[str]:
+    """The fluid's load on the Antoci gate (the fluid_force / fluid_moment probes):
+    (1) a stiff gate (E = 1 GPa) against the column at rest, at several spacings, against
+    hydrostatics — what the kernel truncated at the gate costs; (2) the real gate at the
+    study spacing with α = 0.5, 1, 2 — where the artificial viscosity changes the load."""
+    log("[load on the gate]")
+    sp = float(args.study_spacing) * 1e-3
+    md = ["### The load on the gate (probes `load_x`, `load_moment`: the contact impulse per output interval)", "",
+          "A stiff gate (E = 1 GPa, tip < 1.5 mm) against the column released at rest, to 0.2 s: the load "
+          "averaged over 0.1–0.2 s against the hydrostatic force and moment about the clamp of the measured "
+          "upstream level (the kernel is truncated at the gate: no particles behind it).", "",
+          "| spacing | status | first load at [ms] | peak load / hydrostatic, t < 0.04 s | F / F_hydro | M / M_hydro | lever arm / hydrostatic |",
+          "|---|---|---|---|---|---|---|"]
+    specs = []
+    for d in args.load_spacings.split(","):
+        spec = resolution_specs("antoci_gate", [float(d) * 1e-3], args.ranks,
+                                extra=["structure.youngs_modulus=1e9", "run.end_time=0.2"])[0]
+        spec.label += "_stiff"
+        specs.append(spec)
+    for spec, s, pr in run_all(specs, runs, log):
+        lab = spec.label.split("_")[0]
+        if pr is None or "load_x" not in pr:
+            md.append(f"| {lab} | {s.get('status')} | | | | | |")
+            continue
+        t, F, M, H = pr["time"], pr["load_x"], pr["load_moment"], pr["water_level"]
+        w = t > 0.1
+        Fh, Mh = hydrostatic_gate_load(float(H[w].mean()))
+        first = t[np.argmax(F > 0.01 * Fh)] if np.any(F > 0.01 * Fh) else math.nan
+        early = t < 0.04
+        md.append(f"| {lab} | {s.get('status')} | {first * 1e3:.0f} | {F[early].max() / hydrostatic_gate_load(H[0])[0]:.2f} | "
+                  f"{F[w].mean() / Fh:.3f} | {M[w].mean() / Mh:.3f} | {M[w].mean() / F[w].mean() / (Mh / Fh):.3f} |")
+    md += ["", f"The real gate at {sp * 1e3:g} mm with the artificial viscosity α = 0.5, 1, 2: means over time windows "
+           "of the horizontal force F [N/m], the moment about the clamp M [N m/m], the lever arm M/F [mm] and tip x [mm].", "",
+           "| α | tip RMS x / y [mm] | " + " | ".join(f"{a:g}–{b:g} s: F / M / M/F / tip" for a, b in LOAD_WINDOWS[1:]) + " |",
+           "|---|---|" + "---|" * (len(LOAD_WINDOWS) - 1)]
+    alphas = (0.5, 1.0, 2.0)
+    specs = []
+    for a in alphas:
+        spec = resolution_specs("antoci_gate", [sp], args.ranks, extra=[f"fluid.viscosity.alpha={a}"])[0]
+        spec.label += f"_alpha{a:g}"
+        specs.append(spec)
+    curves = []
+    for a, (spec, s, pr) in zip(alphas, run_all(specs, runs, log)):
+        if pr is None or "load_x" not in pr:
+            md.append(f"| {a:g} | {s.get('status')} |" + " |" * len(LOAD_WINDOWS))
+            continue
+        t = pr["time"]
+        cells = []
+        for lo, hi in LOAD_WINDOWS[1:]:
+            w = (t > lo) & (t <= hi)
+            F, M, x = (float(pr[k][w].mean()) if w.any() else math.nan for k in ("load_x", "load_moment", "tip_x"))
+            cells.append(f"{F:.1f} / {M:.2f} / {M / F * 1e3:.1f} / {x * 1e3:.1f}")
+        e = val.antoci_errors(t, pr["tip_x"], pr["tip_y"])
+        md.append(f"| {a:g} | {_mm(e['x']['rms'])} / {_mm(e['y']['rms'])} | " + " | ".join(cells) + " |")
+        curves.append((a, pr))
+    if curves:
+        plt = _plt()
+        fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), dpi=110)
+        for a, pr in curves:
+            t = pr["time"]
+            k = max(1, int(round(0.005 / max(t[1] - t[0], 1e-12))))       # 5 ms running mean
+            tk = t[k // 2: k // 2 + len(t) - k + 1]
+
+            def sm(y):
+                return np.convolve(y, np.ones(k) / k, mode="valid")
+            F, M = sm(pr["load_x"]), sm(pr["load_moment"])
+            axes[0].plot(tk, F, label=f"α = {a:g}")
+            axes[1].plot(tk, M / np.where(F > 1.0, F, np.nan) * 1e3, label=f"α = {a:g}")
+            axes[2].plot(t, pr["tip_x"] * 1e3, label=f"α = {a:g}")
+        ex = val.antoci_experiment("x")
+        axes[2].plot(ex.t, ex.u * 1e3, "ko", mfc="none", label="experiment")
+        for ax, yl in zip(axes, ("F [N/m] (5 ms mean)", "lever arm M/F [mm]", "tip x [mm]")):
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel(yl)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        axes[1].set_ylim(30, 80)
+        md += ["", f"![load and viscosity]({_save(fig, out, 'gate_load_alpha')})", ""]
+    return md
+
+
 def stability_specs(spacing: float, end_time: float) -> list[tuple[str, RunSpec]]:
     """One thing varied at a time on the Antoci set-up (issue 5)."""
     base = resolution_specs("antoci_gate", [spacing], 1)[0].overrides
@@ -481,6 +574,7 @@ def main(argv=None) -> int:
     p.add_argument("--gate-spacings", default=None,
                    help="spacings in mm for the two Antoci cases only (default: --spacings)")
     p.add_argument("--study-spacing", default="2", help="spacing in mm for the studies and stability runs")
+    p.add_argument("--load-spacings", default="4,2,1", help="spacings in mm of the stiff-gate load runs")
     p.add_argument("--depths", default="0.2,0.5,1,2", help="layer depths |d| in mm for the cost study")
     p.add_argument("--stability-end", default="0.2", help="end time of the stability runs [s]")
     p.add_argument("--ranks", type=int, default=2)

@@ -125,6 +125,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "max_active_set_iter": Key("int", 20, check=lambda n: n >= 1, expected="an integer >= 1"),
         "taylor_correction": Key("bool", True),
         "structure_partition": Key("str", "replicated", choices=("replicated", "distributed")),
+        "rest_on_surface": Key("bool", True),
     },
     "probe": {
         "name": Key("str", required=True),
@@ -232,6 +233,7 @@ class CouplingConfig:
     max_active_set_iter: int
     taylor_correction: bool
     structure_partition: str = "replicated"   # on several ranks: a copy of the structure on each
+    rest_on_surface: bool = True              # fluid starting next to the structure rests on it
 
 
 @dataclass

@@ -80,6 +80,8 @@ class Simulation:
         self.coupler = (_build_coupler(case, self.structure, self.fluid, comm, self.dt)
                         if case.coupled else None)
         self._check_probe_points()
+        if self.coupler is not None and case.coupling.rest_on_surface:
+            self.coupler.rest_fluid_on_surface()          # a resumed run's checkpoint overrides it
         self.t, self.steps = 0.0, 0
         self.n_out = self.n_frame = 0
         self.wall_before = 0.0            # wall seconds of earlier segments of a resumed run

@@ -18,6 +18,7 @@ from conftest import CASES, run_fsi
 
 pytest.importorskip("dolfinx")
 from fsi import case as fcase  # noqa: E402
+from fsi.report import hydrostatic_gate_load  # noqa: E402
 from fsi.simulation import Simulation  # noqa: E402
 
 IMPACT = """
@@ -231,13 +232,14 @@ def test_antoci_coarse_no_penetration(tmp_path, gate):
 
 def test_rigid_gate_carries_the_hydrostatic_load(tmp_path):
     """The Antoci column (no gap) at rest against the gate made stiff (E = 1 GPa) at 4 mm:
-    the fluid_force and fluid_moment probes averaged over 0.1–0.2 s, after the start-up
-    (the first column starts half a spacing from the gate, outside the layer |d|, so the
-    load is zero for the first 5–10 ms and then overshoots), are the hydrostatic force
+    the fluid_force and fluid_moment probes averaged over 0.1–0.2 s are the hydrostatic force
     ρg(HL − L²/2) and its moment about the clamp ρg(HL²/2 − L³/6) for the measured upstream
-    level H, L = 0.079 m, within 5 %, and the lever arm M/F within 2 %.  Measured: 0.971 and
-    0.981 of them, lever 0.9 % long (2 mm: 0.984 / 0.987; 1 mm: 0.993 / 0.994): the
-    kernel truncated at the gate costs 1–3 % of the load, less under refinement."""
+    level H, L = 0.079 m, within 3 %, and the lever arm M/F within 2 % (measured 0.989, 0.996,
+    1.007; the kernel truncated at the gate).  The load starts at once: the first column,
+    laid out half a spacing from the gate, rests on it (Coupler.rest_fluid_on_surface), so
+    the load is non-zero from the first output (1 ms) and peaks below 1.8 × the hydrostatic
+    one (measured 1.50).  Without the resting the column first falls into the gap: no load
+    for 11 ms, then 2.75 ×, and 0.971 / 0.980 over 0.1–0.2 s."""
     out = tmp_path / "rigid"
     args = [CASES / "antoci_gate.toml", "--out", out]
     for s_ in ["fluid.spacing=0.004", "run.dt=4e-5", "structure.geometry.cells=[1,8]",
@@ -246,14 +248,19 @@ def test_rigid_gate_carries_the_hydrostatic_load(tmp_path):
     res = run_fsi(args, timeout=600)
     assert res.returncode == 0, res.stderr
     a = np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
-    w = a["time"] > 0.1
-    H, L, rho, g = a["water_level"][w].mean(), 0.079, 1000.0, 9.81
-    Fh, Mh = rho * g * (H * L - L * L / 2), rho * g * (H * L * L / 2 - L ** 3 / 6)
-    F, M = a["load_x"][w].mean(), a["load_moment"][w].mean()
-    print(f"rigid gate at 4 mm: F/Fh {F / Fh:.4f}, M/Mh {M / Mh:.4f}, lever {M / F / (Mh / Fh):.4f}")
-    assert abs(F / Fh - 1) < 0.05 and abs(M / Mh - 1) < 0.05
-    assert abs(M / F / (Mh / Fh) - 1) < 0.02
-    assert np.abs(a["tip_x"]).max() < 2.5e-3        # stiff: 1.3 mm at most (the 10 MPa gate: 40 mm)
+    t, F, M, H = a["time"], a["load_x"], a["load_moment"], a["water_level"]
+    w = t > 0.1
+    Fh, Mh = hydrostatic_gate_load(float(H[w].mean()))
+    Fm, Mm = F[w].mean(), M[w].mean()
+    Fh0 = hydrostatic_gate_load(float(H[0]))[0]
+    first = t[np.argmax(F > 0.01 * Fh0)]
+    peak = F[t < 0.04].max() / Fh0
+    print(f"stiff gate at 4 mm: F/Fh {Fm / Fh:.4f}, M/Mh {Mm / Mh:.4f}, lever {Mm / Fm / (Mh / Fh):.4f}, "
+          f"first load at {first * 1e3:.1f} ms, peak {peak:.2f}")
+    assert abs(Fm / Fh - 1) < 0.03 and abs(Mm / Mh - 1) < 0.03
+    assert abs(Mm / Fm / (Mh / Fh) - 1) < 0.02
+    assert first <= 0.0011 and peak < 1.8
+    assert np.abs(a["tip_x"]).max() < 2.5e-3        # stiff: 0.8 mm at most (the 10 MPa gate: 40 mm)
 
 
 @pytest.mark.parametrize("partition", ["replicated", "distributed"])

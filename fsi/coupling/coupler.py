@@ -359,6 +359,35 @@ class Coupler:
                           momentum_fluid=p_fluid, impulse_structure=imp)
         return self.stats
 
+    def rest_fluid_on_surface(self) -> int:
+        """Initial condition: fluid that starts against the structure rests on it.
+
+        A block laid out on its lattice next to the structure has its first column half a
+        spacing from the surface, outside the layer |d| (Eq. 21 gives |d| < dx/2 at the
+        usual steps), so no contact holds it at t = 0: the column relaxes into the gap like
+        a small dam break and then hits the structure.  Measured on the Antoci column
+        against a stiff gate: no load for the first 11 / 6 / 4 ms at 4 / 2 / 1 mm, then
+        2.8 / 2.5 / 2.0 times the hydrostatic one.  The particles closer than 0.51 dx to the
+        wetted surface but outside the layer are moved along the normal onto the layer's
+        edge (φ = |d|), velocity, density and pressure unchanged, so the contact carries
+        the load from the first steps: water at rest against a support removed at t = 0,
+        as in the experiments.  Called once, on a fresh start (``coupling.rest_on_surface``).
+        Returns the number of particles moved on all ranks."""
+        F, d = self.F, self.layer_depth
+        reach = 0.51 * self._spacing()
+        moved = 0
+        if reach > d and len(F.x):
+            w = wetted(self._struct(self.S.surface))
+            margin = 0.5 * float(w.lengths.max())
+            bins = build_bins(w, reach + margin)
+            cand = np.asarray(F.neighbours_near(sample_points(w), reach + margin), dtype=np.int64)
+            con = detect(F.x, cand, w, bins, reach)
+            sel = con.phi > d
+            idx = con.idx[sel]
+            F.x[idx] -= (con.phi[sel] - d)[:, None] * con.n[sel]
+            moved = len(idx)
+        return int(self._reduce(moved, MPI.SUM))
+
     def _warn_initial_layer(self, phi, target, dt):
         """Eq. 15 is made for particles that enter the layer a little per step.  Fluid that
         STARTS inside it (φ0 < |d|, e.g. |d| above half the spacing of a block touching the

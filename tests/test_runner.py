@@ -19,9 +19,10 @@ FLUID_SET = ["fluid.spacing=0.005", "run.end_time=0.12", "run.output_every=0.004
              "run.frames_every=1.0"]
 # The Antoci gate alone, released from a sudden tip load: a few ms per step.
 STRUCT_SET = ["run.end_time=0.06", "structure.geometry.cells=[2, 10]"]
-# The coupled Antoci gate at 4 mm (900 particles), 1000 steps, with the load probes.
+# The coupled Antoci gate at 4 mm (875 particles), 2500 steps, with the load probes (long
+# enough that the kill lands before the end on a quiet machine).
 COUPLED_SET = ["fluid.spacing=0.004", "run.dt=4e-5", "structure.geometry.cells=[1,8]",
-               "run.end_time=0.04", "run.output_every=0.001"]
+               "run.end_time=0.1", "run.output_every=0.002"]
 
 
 def _popen(args):
@@ -60,7 +61,7 @@ def _probes(path):
 def test_resume_after_sigkill_matches_uninterrupted_run(tmp_path, kind):
     case, sets = {"fluid": (CASES / "dam_break.toml", FLUID_SET + ["run.checkpoint_every=100"]),
                   "structure": (CASES / "cantilever_vibration.toml", STRUCT_SET + ["run.checkpoint_every=10"]),
-                  "coupled": (CASES / "antoci_gate.toml", COUPLED_SET + ["run.checkpoint_every=100"])}[kind]
+                  "coupled": (CASES / "antoci_gate.toml", COUPLED_SET + ["run.checkpoint_every=130"])}[kind]
     full = tmp_path / "full"
     r = run_fsi([case, "--out", full, *_sets(sets)])
     assert r.returncode == 0, r.stderr
@@ -78,14 +79,18 @@ def test_resume_after_sigkill_matches_uninterrupted_run(tmp_path, kind):
     assert r.returncode == 0, f"stderr: {r.stderr!r}\nstdout: {r.stdout!r}\nsummary: {summary}"
     got = _probes(cut / "probes.csv")
     assert got.shape == ref.shape
-    # the same arithmetic in the same order: equal to round-off (1e-9 relative to the signal);
-    # coupled, to the coupled Newton's tolerance (1e-8 of the force scale: the resumed run
-    # factorises its tangent afresh, so its iterates differ; measured 5e-9 on the load
-    # probes, 6e-11 on the tip)
+    # the same arithmetic in the same order: equal to round-off (1e-9 relative to the signal).
+    # Coupled, to what the coupled Newton leaves (1e-8 of the force scale per step): the
+    # resumed run factorises its tangent afresh and the refresh policy is timed, so its
+    # iterates differ, and the SPH carries the difference on; measured over 2500 steps
+    # 2-4e-7 on the load probes, 1e-8 on the tip (two uninterrupted runs differ the same
+    # way: 2e-7).  The checkpoints (every 130 steps) fall between output rows (every 50), so
+    # the load probes' running integral is part of the state: a resume that drops it is off
+    # by 2.5e-3 / 7e-3 (measured).
     assert np.array_equal(np.isnan(got), np.isnan(ref))       # e.g. a water level over dry floor
     got, ref = np.nan_to_num(got), np.nan_to_num(ref)
     scale = np.abs(ref).max(axis=0) + 1e-300
-    assert np.max(np.abs(got - ref) / scale) < (1e-7 if kind == "coupled" else 1e-9)
+    assert np.max(np.abs(got - ref) / scale) < (1e-5 if kind == "coupled" else 1e-9)
     s = json.loads((cut / "summary.json").read_text())
     assert s["status"] == "ok" and s["steps"] == json.loads((full / "summary.json").read_text())["steps"]
 

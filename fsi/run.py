@@ -76,6 +76,10 @@ def _dump_toml(tree: dict) -> str:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    # Started without mpirun, the run is an MPI singleton, and OpenMPI would fork a support
+    # daemon (orted) for it at start-up; nothing here spawns processes, so run without it
+    # (0.28 s instead of 0.38 s to start MPI; ignored under mpirun and by other MPIs)
+    os.environ.setdefault("OMPI_MCA_ess_singleton_isolated", "1")
     from mpi4py import MPI
     comm = MPI.COMM_WORLD
     root = comm.Get_rank() == 0

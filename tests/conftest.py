@@ -17,6 +17,9 @@ CASES = REPO / "cases"
 os.environ.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
 os.environ.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
 os.environ.setdefault("OMPI_MCA_rmaps_base_oversubscribe", "1")
+# the test process and the runs it starts without mpirun are MPI singletons: no support
+# daemon (as fsi.run does for itself)
+os.environ.setdefault("OMPI_MCA_ess_singleton_isolated", "1")
 
 
 def run_fsi(args, nprocs: int = 1, timeout: float = 600, env: dict | None = None, **kw):

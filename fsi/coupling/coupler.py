@@ -112,6 +112,17 @@ class Coupler:
         self._in_struct = 0.0
 
     # ------------------------------------------------------------------ helpers
+    def _detect_near(self, w, depth):
+        """(bins, candidates, contacts) of the local particles closer than ``depth`` to the
+        wetted surface ``w``.  The candidates come from the fluid's cell list within depth +
+        half the longest segment of the segments' sample points; the bins cover a further
+        half segment, so the step reuses them after the solve (the surface moves far less
+        than that in one step) for the penetration check."""
+        margin = 0.5 * float(w.lengths.max())
+        bins = build_bins(w, depth + 1.5 * margin)
+        cand = np.asarray(self.F.neighbours_near(sample_points(w), depth + margin), dtype=np.int64)
+        return bins, cand, detect(self.F.x, cand, w, bins, depth)
+
     def _struct(self, fn, *args):
         """Call into the structure, timing it apart: ``timings["coupling"]`` excludes the
         structure's own work (begin/end_step, assemble, apply_increment, surface), which
@@ -155,13 +166,7 @@ class Coupler:
         d = self.layer_depth
         surf = self._struct(S.surface)
         w = wetted(surf)
-        margin = 0.5 * float(w.lengths.max())
-        radius = d + margin
-        # bins inflated by a further margin/2 are reused after the step (the surface moves
-        # far less than that in one step) for the penetration check
-        bins = build_bins(w, radius + 0.5 * margin)
-        cand = np.asarray(F.neighbours_near(sample_points(w), radius), dtype=np.int64)
-        con = detect(F.x, cand, w, bins, d)
+        bins, cand, con = self._detect_near(w, d)
         k = len(con)
         target = ssosd.relocation(ssosd.overlap(con.phi, d), d)
         if self._steps == 0:
@@ -325,11 +330,11 @@ class Coupler:
         if C:
             nd = int(max(dofs.max(), surf.dofs.max())) + 1
             fd = np.bincount(dofs.ravel(), (ws_full * lam[:, None]).ravel(), nd)
-            xd, yd = self._surface_dofs(surf)
-            imp = -dt * np.array([fd[xd].sum(), fd[yd].sum()])
+            load = self._structure_load(fd, surf)
         else:
-            imp = np.zeros(2)
-        self._integrate_load(fd if C else None, surf, dt)
+            load = np.zeros(3)
+        imp = dt * load[:2]
+        self._load_int += dt * np.array([*load, 1.0])
         pref = float((m * np.sqrt(np.einsum("ij,ij->i", v0, v0))).sum()) if k else 0.0
         pref = self._reduce(pref, MPI.SUM)
         imbalance = update.relative_mismatch(p_fluid, imp, 1e-12 * pref)
@@ -377,11 +382,7 @@ class Coupler:
         reach = 0.51 * self._spacing()
         moved = 0
         if reach > d and len(F.x):
-            w = wetted(self._struct(self.S.surface))
-            margin = 0.5 * float(w.lengths.max())
-            bins = build_bins(w, reach + margin)
-            cand = np.asarray(F.neighbours_near(sample_points(w), reach + margin), dtype=np.int64)
-            con = detect(F.x, cand, w, bins, reach)
+            con = self._detect_near(wetted(self._struct(self.S.surface)), reach)[2]
             sel = con.phi > d
             idx = con.idx[sel]
             F.x[idx] -= (con.phi[sel] - d)[:, None] * con.n[sel]
@@ -428,14 +429,6 @@ class Coupler:
         self._refresh_cost = time.perf_counter() - t
         self.stats["timings"]["solve"] += time.perf_counter() - t
 
-    def _surface_dofs(self, surf):
-        """Unique x and y DOFs of the surface points (cached: the topology is fixed)."""
-        key = id(surf.dofs)
-        if getattr(self, "_sdofs_key", None) != key:
-            self._sdofs = (np.unique(surf.dofs[:, 0]), np.unique(surf.dofs[:, 1]))
-            self._sdofs_key = key
-        return self._sdofs
-
     def _residual_norms(self, r, dofs, ws, lam):
         """(‖Ws^T λ‖, ‖r − Ws^T λ‖) over all ranks (numpy on the owned part of r)."""
         lo, hi = r.getOwnershipRange()
@@ -451,19 +444,17 @@ class Coupler:
         return math.sqrt(sq[0]), math.sqrt(sq[1])
 
     # ------------------------------------------------------------------ load on the structure
-    def _integrate_load(self, fd, surf, dt):
-        """Add this step's contact load to the time integral behind the fluid_force and
-        fluid_moment probes: the force the fluid puts on the structure is −Ws^T λ at the
-        surface nodes (each DOF once, clamped ones included: what the support takes is part
-        of the load), and its moment about the origin is Σ (x F_y − y F_x) at the nodes'
-        positions at the start of the step."""
-        if fd is not None:
-            rows = self._surface_rows(surf)
-            ix, iy = surf.dofs[rows, 0], surf.dofs[rows, 1]
-            fx, fy = -fd[ix], -fd[iy]
-            x = surf.points[rows]
-            self._load_int += dt * np.array([fx.sum(), fy.sum(), (x[:, 0] * fy - x[:, 1] * fx).sum(), 0.0])
-        self._load_int[3] += dt
+    def _structure_load(self, fd, surf):
+        """(F_x, F_y, M_z): the load the fluid puts on the structure this step, from the nodal
+        contact forces fd = Ws^T λ: −fd at the surface nodes (each DOF once, clamped ones
+        included: what the support takes is part of the load), and its moment about the
+        origin Σ (x F_y − y F_x) at the nodes' positions at the start of the step.  Its force
+        is the impulse of the momentum balance (÷ Δt); all three, integrated over time, are
+        behind the fluid_force and fluid_moment probes (take_load)."""
+        rows = self._surface_rows(surf)
+        fx, fy = -fd[surf.dofs[rows, 0]], -fd[surf.dofs[rows, 1]]
+        x = surf.points[rows]
+        return np.array([fx.sum(), fy.sum(), (x[:, 0] * fy - x[:, 1] * fx).sum()])
 
     def take_load(self):
         """(F_x, F_y, M_z about the origin): the fluid's mean load on the structure since the
@@ -474,7 +465,8 @@ class Coupler:
         return (Fx / T, Fy / T, Mz / T) if T > 0 else (0.0, 0.0, 0.0)
 
     def _surface_rows(self, surf):
-        """One surface row per distinct node (by its x DOF; cached: the topology is fixed)."""
+        """One surface row per distinct node (by its x DOF, ascending; cached: the topology
+        is fixed)."""
         key = id(surf.dofs)
         if getattr(self, "_srows_key", None) != key:
             self._srows = np.unique(surf.dofs[:, 0], return_index=True)[1]

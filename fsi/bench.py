@@ -9,7 +9,11 @@ on 2 MPI ranks of one thread each (mpirun, spawned here).  Printed: particle-ste
 and the mean number of neighbours per particle (sources within 2h, self and mirrors included),
 and the time per step of each phase (FluidSolver.timings_detail) on 1 and 2 threads.
 
+Then the fluid models of ``--compare-schemes`` (default paper, delta_sph: fsi.case.FLUID_SCHEMES)
+side by side on 1 thread, blocks alternating between them in one process.
+
     python -m fsi.bench sph [--spacings 0.001 0.0005] [--steps 100] [--repeats 5] [--no-mpi]
+                            [--scheme S] [--compare-schemes paper,delta_sph]
 """
 from __future__ import annotations
 
@@ -23,11 +27,15 @@ import time
 import numpy as np
 
 
-def _column(spacing, comm=None, threads=1):
-    from fsi.case import Block, FluidConfig, Wall
+def _column(spacing, comm=None, threads=1, scheme=None):
+    """The column as a FluidSolver, with the fluid model of ``scheme`` (fsi.case.FLUID_SCHEMES;
+    None: the schema's default)."""
+    from fsi.case import FLUID_SCHEMES, SCHEMA, Block, FluidConfig, Wall
     from fsi.sph.solver import FluidSolver
+    m = FLUID_SCHEMES[scheme or SCHEMA["fluid"]["scheme"].default]
     f = FluidConfig(density=1000.0, sound_speed=30.0, spacing=spacing, smoothing_ratio=1.3, gamma=7.0,
-                    alpha=1.0, beta=0.2, xsph=0.05, blocks=[Block((0.0, 0.0), (0.1, 0.14))])
+                    alpha=m["alpha"], beta=m["beta"], xsph=0.05, blocks=[Block((0.0, 0.0), (0.1, 0.14))],
+                    delta=m["delta"], diffusion_form=m["form"], laminar_viscosity=m["laminar_viscosity"])
     walls = [Wall([(0.0, 0.3), (0.0, 0.0), (0.5, 0.0), (0.5, 0.3)])]
     return FluidSolver(f, walls, (0.0, -9.81), comm, threads=threads)
 
@@ -49,10 +57,10 @@ def _time_block(F, nsteps, dt, comm=None):
     return time.perf_counter() - t
 
 
-def bench_threads(spacing, steps, repeats, warm=20):
+def bench_threads(spacing, steps, repeats, warm=20, scheme=None):
     import numba
-    F1 = _column(spacing, threads=1)
-    F2 = _column(spacing, threads=2)
+    F1 = _column(spacing, threads=1, scheme=scheme)
+    F2 = _column(spacing, threads=2, scheme=scheme)
     dt = F1.stable_dt(0.2)
     nsteps = _steps_for(spacing, steps)
     for F, k in ((F1, 1), (F2, 2)):
@@ -71,11 +79,28 @@ def bench_threads(spacing, steps, repeats, warm=20):
                 phases_ms=phases)
 
 
-def worker(spacing, steps, repeats, warm=20):
+def bench_schemes(spacing, steps, repeats, schemes, warm=20):
+    """The fluid models of ``schemes`` side by side on 1 thread: blocks alternate between them
+    in one process (the same background load); returns {scheme: [rates]}."""
+    import numba
+    numba.set_num_threads(1)
+    Fs = {s: _column(spacing, threads=1, scheme=s) for s in schemes}
+    dt = min(F.stable_dt(0.2) for F in Fs.values())
+    nsteps = _steps_for(spacing, steps)
+    for F in Fs.values():
+        _time_block(F, warm, dt)
+    out = {s: [] for s in schemes}
+    for _ in range(repeats):
+        for s, F in Fs.items():
+            out[s].append(F.n_global * nsteps / _time_block(F, nsteps, dt))
+    return out
+
+
+def worker(spacing, steps, repeats, warm=20, scheme=None):
     """Run under mpirun: each rank one thread; rank 0 prints the rates as JSON."""
     from mpi4py import MPI
     comm = MPI.COMM_WORLD
-    F = _column(spacing, comm=comm, threads=1)
+    F = _column(spacing, comm=comm, threads=1, scheme=scheme)
     dt = F.stable_dt(0.2)
     nsteps = _steps_for(spacing, steps)
     _time_block(F, warm, dt, comm)
@@ -85,13 +110,15 @@ def worker(spacing, steps, repeats, warm=20):
         print("RESULT " + json.dumps(dict(rates=rates, nlocal=nlocal)))
 
 
-def bench_mpi(spacing, steps, repeats):
+def bench_mpi(spacing, steps, repeats, scheme=None):
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
                OMPI_MCA_rmaps_base_oversubscribe="1")
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env["PYTHONPATH"] = repo + os.pathsep + env.get("PYTHONPATH", "")
     cmd = ["mpirun", "-n", "2", "--oversubscribe", sys.executable, "-m", "fsi.bench", "sph-worker",
            "--spacing", repr(spacing), "--steps", str(steps), "--repeats", str(repeats)]
+    if scheme:
+        cmd += ["--scheme", scheme]
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
     if r.returncode != 0 or not lines:
@@ -106,13 +133,15 @@ def _fmt(r):
 
 
 def main_sph(args):
+    from fsi.case import SCHEMA
+    print(f"fluid model: fluid.scheme = {args.scheme or SCHEMA['fluid']['scheme'].default!r}")
     print("SPH benchmark: 0.1 x 0.14 m water column, c0 = 30 m/s, h = 1.3 dx, CFL 0.2; "
           f"median (min-max) of {args.repeats} blocks, million particle-steps per second")
     print(f"{'spacing':>8} {'particles':>9} {'nbrs':>5} {'steps':>5}  {'1 thread':>20}  "
           f"{'2 threads':>20} {'x':>5}  {'2 ranks':>20} {'x':>5}")
     for dx in args.spacings:
-        res = bench_threads(dx, args.steps, args.repeats)
-        mpi = None if args.no_mpi else bench_mpi(dx, args.steps, args.repeats)
+        res = bench_threads(dx, args.steps, args.repeats, scheme=args.scheme)
+        mpi = None if args.no_mpi else bench_mpi(dx, args.steps, args.repeats, args.scheme)
         m1, m2 = np.median(res["one"]), np.median(res["two"])
         line = (f"{dx:8.4f} {res['n']:9d} {res['neighbours']:5.1f} {res['steps']:5d}  {_fmt(res['one']):>20}  "
                 f"{_fmt(res['two']):>20} {m2 / m1:5.2f}")
@@ -122,6 +151,14 @@ def main_sph(args):
         for k, ph in zip((1, 2), res["phases_ms"]):
             print(f"          {k}-thread phases (ms/step, timed blocks): " +
                   ", ".join(f"{a} {b:.3f}" for a, b in ph.items()), flush=True)
+    if args.compare_schemes:
+        schemes = args.compare_schemes.split(",")
+        print(f"fluid models side by side, 1 thread, alternating blocks: {', '.join(schemes)}")
+        for dx in args.spacings:
+            r = bench_schemes(dx, args.steps, args.repeats, schemes)
+            base = np.median(r[schemes[0]])
+            print(f"{dx:8.4f}  " + "  ".join(f"{s}: {_fmt(v)} ({np.median(v) / base:.3f}x)" for s, v in r.items()),
+                  flush=True)
 
 
 def main(argv=None):
@@ -134,10 +171,14 @@ def main(argv=None):
                    help="steps per timed block at 1 mm (scaled by spacing^2 at other spacings)")
     s.add_argument("--repeats", type=int, default=5)
     s.add_argument("--no-mpi", action="store_true")
+    s.add_argument("--scheme", default=None, help="fluid.scheme of the main table (default: the schema's)")
+    s.add_argument("--compare-schemes", default="paper,delta_sph",
+                   help="fluid models timed side by side on 1 thread ('' for none)")
     w = sub.add_parser("sph-worker", help=argparse.SUPPRESS)
     w.add_argument("--spacing", type=float, required=True)
     w.add_argument("--steps", type=int, required=True)
     w.add_argument("--repeats", type=int, required=True)
+    w.add_argument("--scheme", default=None)
     a = p.parse_args(argv)
     if a.what == "sph":
         for dx in a.spacings:
@@ -146,7 +187,7 @@ def main(argv=None):
                         "(the column is 0.1 m wide; 1 mm is 0.001)")
         main_sph(a)
     else:
-        worker(a.spacing, a.steps, a.repeats)
+        worker(a.spacing, a.steps, a.repeats, scheme=a.scheme)
 
 
 if __name__ == "__main__":

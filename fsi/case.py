@@ -75,13 +75,21 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "smoothing_ratio": Key("float", 1.3, check=lambda r: 1.0 <= r <= 2.5,
                                expected="h/spacing between 1.0 and 2.5"),
         "gamma": Key("float", 7.0, check=_pos, expected="a positive Tait exponent"),
+        "scheme": Key("str", "delta_sph", choices=("delta_sph", "paper")),
         "viscosity": Key("table"),
+        "density_diffusion": Key("table"),
+        "laminar_viscosity": Key("float", check=_nonneg, expected="a kinematic viscosity >= 0 in m^2/s"),
         "xsph": Key("float", 0.05, check=lambda e: 0 <= e <= 1, expected="XSPH epsilon in [0, 1]"),
         "block": Key("table"),
     },
+    # the defaults of these keys (None here) come from fluid.scheme: FLUID_SCHEMES
     "fluid.viscosity": {
-        "alpha": Key("float", 1.0, check=_nonneg, expected="a coefficient >= 0"),
-        "beta": Key("float", 0.2, check=_nonneg, expected="a coefficient >= 0"),
+        "alpha": Key("float", check=_nonneg, expected="a coefficient >= 0"),
+        "beta": Key("float", check=_nonneg, expected="a coefficient >= 0"),
+    },
+    "fluid.density_diffusion": {
+        "delta": Key("float", check=lambda d: 0 <= d <= 1, expected="a coefficient in [0, 1] (0: off)"),
+        "form": Key("str", choices=("fourtakas", "molteni")),
     },
     "fluid.block": {
         "lower": Key("vec2", required=True),
@@ -137,6 +145,15 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
 }
 
+# fluid.scheme: the defaults of the fluid model's keys (a key given in the case wins).
+# "paper": the paper's Eq. 5-11 (alpha = 1, beta = 0.2, no density diffusion, no laminar
+# viscosity).  "delta_sph": density diffusion (Fourtakas et al. 2019, delta = 0.1) with a small
+# artificial viscosity and water's kinematic viscosity; why these values: README, Choices.
+FLUID_SCHEMES = {
+    "paper": {"alpha": 1.0, "beta": 0.2, "delta": 0.0, "form": "fourtakas", "laminar_viscosity": 0.0},
+    "delta_sph": {"alpha": 0.01, "beta": 0.0, "delta": 0.1, "form": "fourtakas", "laminar_viscosity": 1.0e-6},
+}
+
 TOP_LEVEL = ("run", "gravity", "fluid", "wall", "structure", "coupling", "probe")
 ARRAY_TABLES = {"fluid.block", "wall", "structure.load", "probe"}
 EDGES = ("left", "right", "top", "bottom")
@@ -177,6 +194,9 @@ class FluidConfig:
     beta: float
     xsph: float
     blocks: list[Block]
+    delta: float = 0.0                 # density diffusion coefficient (0: off)
+    diffusion_form: str = "fourtakas"  # "fourtakas" or "molteni" (fsi.sph.equations)
+    laminar_viscosity: float = 0.0     # kinematic viscosity nu [m^2/s] (0: off)
 
     @property
     def h(self) -> float:
@@ -422,6 +442,10 @@ def validate(tree: dict, source: str = "") -> Case:
     if "fluid" in tree:
         f = _section(tree["fluid"], "fluid", "fluid")
         visc = _section(tree["fluid"].get("viscosity", {}), "fluid.viscosity", "fluid.viscosity")
+        diff = _section(tree["fluid"].get("density_diffusion", {}), "fluid.density_diffusion",
+                        "fluid.density_diffusion")
+        model = {**visc, **diff, "laminar_viscosity": f["laminar_viscosity"]}
+        model = {k: FLUID_SCHEMES[f["scheme"]][k] if v is None else v for k, v in model.items()}
         blocks = []
         for i, b in enumerate(_array(tree["fluid"].get("block"), "fluid.block", "fluid.block", required=True)):
             lo, up = b["lower"], b["upper"]
@@ -433,7 +457,9 @@ def validate(tree: dict, source: str = "") -> Case:
             blocks.append(Block(lo, up))
         fluid = FluidConfig(density=f["density"], sound_speed=f["sound_speed"], spacing=f["spacing"],
                             smoothing_ratio=f["smoothing_ratio"], gamma=f["gamma"],
-                            alpha=visc["alpha"], beta=visc["beta"], xsph=f["xsph"], blocks=blocks)
+                            alpha=model["alpha"], beta=model["beta"], xsph=f["xsph"], blocks=blocks,
+                            delta=model["delta"], diffusion_form=model["form"],
+                            laminar_viscosity=model["laminar_viscosity"])
 
     walls = [Wall(w["points"]) for w in _array(tree.get("wall"), "wall", "wall")]
     for i, w in enumerate(walls):

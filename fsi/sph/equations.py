@@ -1,7 +1,13 @@
 """Weakly compressible SPH equations (METHOD.md §1; the paper's Eq. 5-11), one small function each.
 
 All are numba functions inlined into the pair loop of :mod:`fsi.sph.rates`.  Notation: pair
-i-j, x_ij = x_i - x_j, v_ij = v_i - v_j, grad_i W_ij = F x_ij (see :mod:`fsi.sph.kernel`).
+i-j, x_ij = x_i - x_j, v_ij = v_i - v_j, grad_i W_ij = F x_ij (see :mod:`fsi.sph.kernel`),
+V_j = m_j / rho_j, eta^2 = 0.001 h^2.
+
+Beside the paper's scheme (Eq. 5-11), two terms the paper does not have, each off when its
+coefficient is zero: the density diffusion of delta-SPH in the continuity equation
+(:func:`density_diffusion_term`) and a laminar viscosity in the momentum equation
+(:func:`laminar_viscosity_term`).
 """
 from __future__ import annotations
 
@@ -81,6 +87,54 @@ def continuity_term(m, vr, f):
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def density_diffusion_term(vol_j, rho_i, rho_j, khx, khy, dx, dy, f, r2_ratio):
+    """Pair term of the density diffusion (delta-SPH) added to the continuity equation:
+
+        drho_i/dt += delta h c0 sum_j V_j psi_ij . grad_i W_ij,
+        psi_ij = 2 [(rho_i - rho_j) - (rho_i - rho_j)^H] x_ij / (r_ij^2 + eta^2),
+
+    so  psi_ij . grad_i W_ij = 2 [(rho_i - rho_j) - (rho_i - rho_j)^H] F r^2 / (r^2 + eta^2).
+    Returned: V_j [(rho_i - rho_j) - (rho_i - rho_j)^H] F r^2/(r^2 + eta^2); the caller sums it
+    and multiplies by 2 delta h c0.  With F < 0 it moves density from the denser particle to
+    the lighter one (a discrete delta h c0 lap(rho), Molteni & Colagrossi 2009).
+
+    (rho_i - rho_j)^H = k . x_ij with k = (khx, khy) is the hydrostatic part of the difference,
+    which the term must leave alone (Fourtakas et al. 2019):
+    * form "molteni" (Molteni & Colagrossi 2009, CPC 180, 861): k = 0.  A fluid at rest under
+      gravity is then not in equilibrium where the kernel is cut (free surface, walls without
+      images in the term, the structure): the term diffuses the hydrostatic gradient there.
+    * form "fourtakas" (Fourtakas, Dominguez, Vacondio & Rogers 2019, Comput. Fluids 190,
+      346-361, their dynamic density rho^D = rho^T - rho^H, as DualSPHysics' DDT2):
+      k = (rho0 / c0^2) g, the hydrostatic density difference of the Tait law to first order
+      in rho0 |g| z / B (~1e-4 across a kernel here; Fourtakas et al. write it as
+      rho0 [(1 + rho0 g z_ij / B)^(1/gamma) - 1], equal to that order).  Linear in x_ij, so
+      the pair term stays antisymmetric.
+    The renormalised-gradient form of Antuono et al. (2010, CPC 181, 532; 2012, CPC 183, 2570)
+    is not offered: it needs a second pass over the pairs and the gradients of the halo.
+
+    Antisymmetric in i, j (with V_i V_j as weights): sum_i V_i D_i = 0, so the term conserves
+    the fluid's mass sum_i V_i rho_i exactly.  vol_j is V_j for fluid sources and 0 for wall
+    mirror images: no diffusive flux through a wall (zero-flux condition; a mirror image
+    carries its original's density at the mirrored depth, which is not hydrostatic)."""
+    return vol_j * ((rho_i - rho_j) - (khx * dx + khy * dy)) * f * r2_ratio
+
+
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def laminar_viscosity_term(m, rhobar_inv, f, r2_ratio):
+    """Pair factor of a laminar (physical) viscosity nu [m^2/s] in the momentum equation,
+    Lo & Shao (2002, Appl. Ocean Res. 24, 275) / Morris, Fox & Zhu (1997, JCP 136, 214):
+
+        dv_i/dt += sum_j m_j 4 nu / (rho_i + rho_j) x_ij . grad_i W_ij / (r_ij^2 + eta^2) v_ij
+                 = sum_j 2 nu m_j (2 / (rho_i + rho_j)) F r^2 / (r^2 + eta^2) v_ij.
+
+    Returned: m_j (2/(rho_i + rho_j)) F r^2/(r^2 + eta^2); the caller multiplies by v_ij,
+    sums, and multiplies by 2 nu.  Symmetric in i, j: momentum is conserved pair by pair.
+    Acts on every pair (also the wall images, whose tangential velocity is the original's:
+    the walls stay free-slip)."""
+    return m * rhobar_inv * f * r2_ratio
+
+
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
 def xsph_weight(m, rhobar_inv, w):
     """XSPH (Eq. 10, Monaghan 1989):  dx_i/dt = v_i + eps sum_j (m_j / rhobar_ij) (v_j - v_i) W_ij.
 
@@ -108,5 +162,5 @@ def tait_density_np(p, rho0, c0, gamma):
 
 
 __all__ = ["tait_pressure", "tait_density", "sound_speed", "artificial_viscosity", "momentum_term",
-           "continuity_term", "xsph_weight", "hydrostatic_density", "tait_pressure_np",
+           "continuity_term", "density_diffusion_term", "laminar_viscosity_term", "xsph_weight", "hydrostatic_density", "tait_pressure_np",
            "tait_density_np", "math"]

@@ -18,10 +18,14 @@ Second order for conservative forces, symplectic for the pressure part.
 
 Time step (``stable_dt``), the usual WCSPH limits (Monaghan 1992; Morris et al. 1997):
     acoustic     dt_c = cfl h / (c0 + max |v|)
-    viscous      dt_v = 0.125 h^2 / nu_art,  nu_art = alpha c0 h / 8 (2D equivalent viscosity
-                 of Eq. 7-9), i.e. h / (alpha c0): never tighter than dt_c for alpha <= 1
+    viscous      dt_v = 0.125 h^2 / (nu_art + nu),  nu_art = alpha c0 h / 8 (2D equivalent
+                 viscosity of Eq. 7-9), nu the laminar viscosity: h / (alpha c0) without nu,
+                 never tighter than dt_c for alpha <= 1
+    diffusion    dt_d = 0.125 h^2 / (delta h c0) = 0.125 h / (delta c0), the explicit limit
+                 of the density diffusion (a diffusivity delta h c0); looser than dt_c for
+                 delta < 0.6
     body force   dt_f = 0.25 sqrt(h / max |a|),  a including gravity
-    dt = min(dt_c, dt_v, dt_f).
+    dt = min(dt_c, dt_v, dt_d, dt_f).
 """
 from __future__ import annotations
 
@@ -86,10 +90,12 @@ def final_kick_one(i, vh, rhoh, a_x, a_y, d_r, s_x, s_y, gx, gy, dt, rho0, b, ga
     rho_last[i] = rho[i]
 
 
-def stable_dt_parts(h, c0, alpha, vmax, amax, cfl):
-    """The three limits of the module docstring; returns dict(acoustic, viscous, body_force)."""
+def stable_dt_parts(h, c0, alpha, vmax, amax, cfl, nu=0.0, delta=0.0):
+    """The limits of the module docstring; returns dict(acoustic, viscous, diffusion, body_force)."""
     parts = {"acoustic": cfl * h / (c0 + vmax)}
-    parts["viscous"] = h / (alpha * c0) if alpha > 0 else math.inf
+    nu_all = alpha * c0 * h / 8.0 + nu
+    parts["viscous"] = 0.125 * h * h / nu_all if nu_all > 0 else math.inf
+    parts["diffusion"] = 0.125 * h / (delta * c0) if delta > 0 else math.inf
     parts["body_force"] = 0.25 * math.sqrt(h / amax) if amax > 0 else math.inf
     return parts
 

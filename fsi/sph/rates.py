@@ -1,8 +1,9 @@
-"""The SPH pair loop: density rate (Eq. 5), acceleration (Eq. 6-9) and XSPH (Eq. 10).
+"""The SPH pair loop: density rate (Eq. 5 and the density diffusion of delta-SPH), acceleration
+(Eq. 6-9 and the laminar viscosity) and XSPH (Eq. 10); the terms are in :mod:`fsi.sph.equations`.
 
 Each step the *sources* (owned particles, halo copies from neighbouring ranks and the wall
 mirror particles) are counting-sorted by cell into flat float64 arrays; derived per-particle
-quantities P/rho^2 and c are computed once there.  The loop is a *gather*: every owned
+quantities P/rho^2, c and V = m/rho are computed once there.  The loop is a *gather*: every owned
 particle sums over its neighbours (no write conflicts, so numba ``prange`` threads need no
 reduction and the result does not depend on the number of threads).  For each of the cell
 rows within the support, the candidate particles form one contiguous index range, clipped to
@@ -16,8 +17,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from fsi.sph.equations import (artificial_viscosity_inv, continuity_term, momentum_term,
-                               sound_speed, tait_pressure, xsph_weight)
+from fsi.sph.equations import (artificial_viscosity_inv, continuity_term, density_diffusion_term,
+                               laminar_viscosity_term, momentum_term, sound_speed, tait_pressure,
+                               xsph_weight)
 from fsi.sph.kernel import f_of_q, f_of_q_inv, w_of_q
 from fsi.sph.integrate import final_kick_one
 from fsi.sph.parallel import fetch_add
@@ -26,15 +28,20 @@ PAD = 16         # vector width x unroll of the pair loop (8 doubles x 2 on AVX-
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
-def _row_sums(sx, sy, svx, svy, srho, spr, sc, j0, j1, xi, yi, vxi, vyi, rhoi, pri, ci,
-              invh, ad, ad_h2, h, eta2, alpha, beta, m):
-    """Sums of Eq. 5, 6-9 and 10 over the contiguous source range [j0, j1) for one particle
-    (a separate function so that LLVM sees a plain reduction loop and vectorises it)."""
+def _row_sums(sx, sy, svx, svy, srho, spr, sc, svol, j0, j1, xi, yi, vxi, vyi, rhoi, pri, ci,
+              invh, ad, ad_h2, h, eta2, alpha, beta, m, kdiff, khx, khy, nu2):
+    """Sums of Eq. 5-10, the density diffusion and the laminar viscosity over the contiguous
+    source range [j0, j1) for one particle (a separate function so that LLVM sees a plain
+    reduction loop and vectorises it).  kdiff = 2 delta h c0, (khx, khy) the hydrostatic
+    density gradient of the diffusion's form, nu2 = 2 nu; svol = V_j of fluid sources, 0 of
+    mirror images.  The two terms are summed apart and added at the end: with kdiff = nu2 = 0
+    the rates are bitwise those of Eq. 5-10 alone."""
     a_x = 0.0; a_y = 0.0; d_r = 0.0; s_x = 0.0; s_y = 0.0
+    d_d = 0.0; l_x = 0.0; l_y = 0.0
     # views starting at j0: the loop index is then provably >= 0, so numba emits no
     # negative-index wraparound and LLVM sees unit-stride loads
     px = sx[j0:j1]; py = sy[j0:j1]; pvx = svx[j0:j1]; pvy = svy[j0:j1]
-    prho = srho[j0:j1]; ppr = spr[j0:j1]; pc = sc[j0:j1]
+    prho = srho[j0:j1]; ppr = spr[j0:j1]; pc = sc[j0:j1]; pvol = svol[j0:j1]
     for j in range(j1 - j0):
         dx = xi - px[j]
         dy = yi - py[j]
@@ -62,7 +69,12 @@ def _row_sums(sx, sy, svx, svy, srho, spr, sc, j0, j1, xi, yi, vxi, vyi, rhoi, p
         wx = xsph_weight(m, rb_inv, wq)
         s_x -= wx * dvx
         s_y -= wx * dvy
-    return a_x, a_y, d_r, s_x, s_y
+        r2r = r2 * inv_dmu
+        d_d += density_diffusion_term(pvol[j], rhoi, prho[j], khx, khy, dx, dy, f, r2r)
+        lv = laminar_viscosity_term(m, rb_inv, f, r2r)
+        l_x += lv * dvx
+        l_y += lv * dvy
+    return a_x + nu2 * l_x, a_y + nu2 * l_y, d_r + kdiff * d_d, s_x, s_y
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
@@ -72,10 +84,12 @@ def _eos(r, rho0, b, c0, gamma):
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, x0, y0, csx, csy, ncx, ncy,
-              h, m, alpha, beta, rho0, b, c0, gamma, kick, dt, gx, gy, vh, rhoh,
-              v, a, rho, drho, p, xs, p_last, rho_last, nthreads, ctr):
-    """The pair loop: rates of the owned particles (Eq. 5-10) and the final kick.
+def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy, ncx, ncy,
+              h, m, alpha, beta, kdiff, khx, khy, nu2, rho0, b, c0, gamma, kick, dt, gx, gy, vh,
+              rhoh, v, a, rho, drho, p, xs, p_last, rho_last, nthreads, ctr):
+    """The pair loop: rates of the owned particles (Eq. 5-10, density diffusion, laminar
+    viscosity: :func:`_row_sums`) and the final kick.  Sources [0, nb) are fluid (owned, halo),
+    [nb, ...) wall mirror images.
 
     Cells are csx = h wide and csy = 2h high.  For each cell row (one thread per row) the
     sources of the rows around it are copied once into packed buffers *column by column*, so
@@ -85,7 +99,7 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, x0, y0, csx, csy, ncx
     beyond the support: exact zeros) or far-away dummies: one long, remainder-free vectorised
     loop (_row_sums) per particle.  The sources of cell c are order[start[c]:start[c+1]]
     (a stable counting sort), and the source index of an owned particle is its owned
-    index (owned sources first, nreal of them).  P/rho^2 and c are computed while the row
+    index (owned sources first, nreal of them).  P/rho^2, c and V are computed while the row
     buffers are packed.  Rows are taken dynamically by the threads (:mod:`fsi.sph.parallel`);
     each thread packs into its own buffers.
 
@@ -107,11 +121,11 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, x0, y0, csx, csy, ncx
     cap = maxband + PAD
     # per-thread buffers, allocated here: numba would hoist an allocation of loop-invariant
     # size out of the prange body and so share it between the threads
-    buf = np.empty((nthreads, 7, cap))
+    buf = np.empty((nthreads, 8, cap))
     cols = np.empty((nthreads, ncx + 1), np.int64)
     for t in prange(nthreads):
         bx = buf[t, 0]; by = buf[t, 1]; bvx = buf[t, 2]; bvy = buf[t, 3]
-        brho = buf[t, 4]; bpr = buf[t, 5]; bc = buf[t, 6]
+        brho = buf[t, 4]; bpr = buf[t, 5]; bc = buf[t, 6]; bvol = buf[t, 7]
         col = cols[t]
         while True:
             cy = fetch_add(ctr, 0, 1)
@@ -137,11 +151,12 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, x0, y0, csx, csy, ncx
                         rj = srho[j]
                         brho[L] = rj
                         bpr[L], bc[L] = _eos(rj, rho0, b, c0, gamma)
+                        bvol[L] = m / rj if j < nb else 0.0
                         L += 1
             col[ncx] = L
             for j in range(L, L + PAD):
                 bx[j] = far; by[j] = far; bvx[j] = 0.0; bvy[j] = 0.0
-                brho[j] = 1.0; bpr[j] = 0.0; bc[j] = 0.0
+                brho[j] = 1.0; bpr[j] = 0.0; bc[j] = 0.0; bvol[j] = 0.0
             for ix in range(ncx):
                 c = row0 + ix
                 lo = col[max(ix - nc, 0)]
@@ -153,10 +168,10 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, x0, y0, csx, csy, ncx
                         continue
                     ri = srho[i]
                     pri, ci = _eos(ri, rho0, b, c0, gamma)
-                    a_x, a_y, d_r, s_x, s_y = _row_sums(bx, by, bvx, bvy, brho, bpr, bc, lo, hi,
-                                                        sx[i], sy[i], svx[i], svy[i], ri,
+                    a_x, a_y, d_r, s_x, s_y = _row_sums(bx, by, bvx, bvy, brho, bpr, bc, bvol, lo,
+                                                        hi, sx[i], sy[i], svx[i], svy[i], ri,
                                                         pri, ci, invh, ad, ad_h2, h, eta2,
-                                                        alpha, beta, m)
+                                                        alpha, beta, m, kdiff, khx, khy, nu2)
                     if kick:
                         final_kick_one(i, vh, rhoh, a_x, a_y, d_r, s_x, s_y, gx, gy, dt, rho0, b,
                                        gamma, v, a, rho, drho, p, xs, p_last, rho_last)

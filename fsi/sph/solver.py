@@ -89,7 +89,17 @@ class FluidSolver:
         self.B = self.rho0 * self.c0 ** 2 / self.gamma
         self.mass = float(fluid.particle_mass)
         self.alpha, self.beta, self.eps = float(fluid.alpha), float(fluid.beta), float(fluid.xsph)
+        self.delta = float(getattr(fluid, "delta", 0.0))
+        self.nu = float(getattr(fluid, "laminar_viscosity", 0.0))
+        self.diffusion_form = getattr(fluid, "diffusion_form", "fourtakas")
         self.g = np.array([float(gravity[0]), float(gravity[1])])
+        # the pair loop's coefficients of the density diffusion and the laminar viscosity
+        # (fsi.sph.equations): 2 delta h c0, the hydrostatic density gradient rho0 g / c0^2 of
+        # the Fourtakas form (zero for Molteni-Colagrossi), 2 nu
+        self.kdiff = 2.0 * self.delta * self.h * self.c0
+        kh = self.rho0 / self.c0 ** 2 if self.diffusion_form == "fourtakas" else 0.0
+        self.kh = (kh * self.g[0], kh * self.g[1])
+        self.nu2 = 2.0 * self.nu
         self.seg, self.adj = wallmod.segments(walls)
         self.csx, self.csy = self.h, 2.0 * self.h      # pair-loop cells (rates.pair_rows)
         self.dmin = 1e-3 * self.dx
@@ -227,10 +237,11 @@ class FluidSolver:
         else:
             a, drho, xs = out
             v = a; rho = p = p_last = rho_last = drho          # unused (same types)
-        rates.pair_rows(self._sx, self._sy, self._svx, self._svy, self._srho, order, start, n,
-                        *grid.params(), self.h, self.mass, self.alpha, self.beta, self.rho0, self.B,
-                        self.c0, self.gamma, kick, float(dt), self.g[0], self.g[1], vh, rhoh,
-                        v, a, rho, drho, p, xs, p_last, rho_last, T, parallel.counter())
+        rates.pair_rows(self._sx, self._sy, self._svx, self._svy, self._srho, order, start, n, nb,
+                        *grid.params(), self.h, self.mass, self.alpha, self.beta, self.kdiff,
+                        self.kh[0], self.kh[1], self.nu2, self.rho0, self.B, self.c0, self.gamma,
+                        kick, float(dt), self.g[0], self.g[1], vh, rhoh, v, a, rho, drho, p, xs,
+                        p_last, rho_last, T, parallel.counter())
         t3 = time.perf_counter()
         self._order, self._start, self._grid, self._nreal, self._nb = order, start, grid, n, nb
         self._nmirror, self._nhalo = nm, nb - n
@@ -272,7 +283,7 @@ class FluidSolver:
             from mpi4py import MPI
             vmax = self.comm.allreduce(vmax, op=MPI.MAX)
             amax = self.comm.allreduce(amax, op=MPI.MAX)
-        return integrate.stable_dt_parts(self.h, self.c0, self.alpha, vmax, amax, cfl)
+        return integrate.stable_dt_parts(self.h, self.c0, self.alpha, vmax, amax, cfl, self.nu, self.delta)
 
     def _check_dt(self, dt):
         parts = self.stable_dt_parts(self.warn_cfl)

@@ -79,6 +79,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "viscosity": Key("table"),
         "density_diffusion": Key("table"),
         "laminar_viscosity": Key("float", check=_nonneg, expected="a kinematic viscosity >= 0 in m^2/s"),
+        "wall_pressure": Key("str", choices=("mirror", "hydrostatic")),
         "xsph": Key("float", 0.05, check=lambda e: 0 <= e <= 1, expected="XSPH epsilon in [0, 1]"),
         "block": Key("table"),
     },
@@ -150,8 +151,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
 # viscosity).  "delta_sph": density diffusion (Fourtakas et al. 2019, delta = 0.1) with a small
 # artificial viscosity and water's kinematic viscosity; why these values: README, Choices.
 FLUID_SCHEMES = {
-    "paper": {"alpha": 1.0, "beta": 0.2, "delta": 0.0, "form": "fourtakas", "laminar_viscosity": 0.0},
-    "delta_sph": {"alpha": 0.01, "beta": 0.0, "delta": 0.1, "form": "fourtakas", "laminar_viscosity": 1.0e-6},
+    "paper": {"alpha": 1.0, "beta": 0.2, "delta": 0.0, "form": "fourtakas", "laminar_viscosity": 0.0,
+              "wall_pressure": "mirror"},
+    "delta_sph": {"alpha": 0.01, "beta": 0.0, "delta": 0.1, "form": "fourtakas", "laminar_viscosity": 1.0e-6,
+                  "wall_pressure": "hydrostatic"},
 }
 
 TOP_LEVEL = ("run", "gravity", "fluid", "wall", "structure", "coupling", "probe")
@@ -197,6 +200,7 @@ class FluidConfig:
     delta: float = 0.0                 # density diffusion coefficient (0: off)
     diffusion_form: str = "fourtakas"  # "fourtakas" or "molteni" (fsi.sph.equations)
     laminar_viscosity: float = 0.0     # kinematic viscosity nu [m^2/s] (0: off)
+    wall_pressure: str = "mirror"      # wall images: "mirror" (same rho) or "hydrostatic"
 
     @property
     def h(self) -> float:
@@ -444,7 +448,7 @@ def validate(tree: dict, source: str = "") -> Case:
         visc = _section(tree["fluid"].get("viscosity", {}), "fluid.viscosity", "fluid.viscosity")
         diff = _section(tree["fluid"].get("density_diffusion", {}), "fluid.density_diffusion",
                         "fluid.density_diffusion")
-        model = {**visc, **diff, "laminar_viscosity": f["laminar_viscosity"]}
+        model = {**visc, **diff, "laminar_viscosity": f["laminar_viscosity"], "wall_pressure": f["wall_pressure"]}
         model = {k: FLUID_SCHEMES[f["scheme"]][k] if v is None else v for k, v in model.items()}
         blocks = []
         for i, b in enumerate(_array(tree["fluid"].get("block"), "fluid.block", "fluid.block", required=True)):
@@ -459,7 +463,7 @@ def validate(tree: dict, source: str = "") -> Case:
                             smoothing_ratio=f["smoothing_ratio"], gamma=f["gamma"],
                             alpha=model["alpha"], beta=model["beta"], xsph=f["xsph"], blocks=blocks,
                             delta=model["delta"], diffusion_form=model["form"],
-                            laminar_viscosity=model["laminar_viscosity"])
+                            laminar_viscosity=model["laminar_viscosity"], wall_pressure=model["wall_pressure"])
 
     walls = [Wall(w["points"]) for w in _array(tree.get("wall"), "wall", "wall")]
     for i, w in enumerate(walls):

@@ -87,7 +87,7 @@ def continuity_term(m, vr, f):
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
-def density_diffusion_term(vol_j, rho_i, rho_j, khx, khy, dx, dy, f, r2_ratio):
+def density_diffusion_term(vol_j, rho_i, rho_j, s_i, s_j, g_x, f, r2_ratio):
     """Pair term of the density diffusion (delta-SPH) added to the continuity equation:
 
         drho_i/dt += delta h c0 sum_j V_j psi_ij . grad_i W_ij,
@@ -98,25 +98,28 @@ def density_diffusion_term(vol_j, rho_i, rho_j, khx, khy, dx, dy, f, r2_ratio):
     and multiplies by 2 delta h c0.  With F < 0 it moves density from the denser particle to
     the lighter one (a discrete delta h c0 lap(rho), Molteni & Colagrossi 2009).
 
-    (rho_i - rho_j)^H = k . x_ij with k = (khx, khy) is the hydrostatic part of the difference,
-    which the term must leave alone (Fourtakas et al. 2019):
-    * form "molteni" (Molteni & Colagrossi 2009, CPC 180, 861): k = 0.  A fluid at rest under
-      gravity is then not in equilibrium where the kernel is cut (free surface, walls without
-      images in the term, the structure): the term diffuses the hydrostatic gradient there.
-    * form "fourtakas" (Fourtakas, Dominguez, Vacondio & Rogers 2019, Comput. Fluids 190,
-      346-361, their dynamic density rho^D = rho^T - rho^H, as DualSPHysics' DDT2):
-      k = (rho0 / c0^2) g, the hydrostatic density difference of the Tait law to first order
-      in rho0 |g| z / B (~1e-4 across a kernel here; Fourtakas et al. write it as
-      rho0 [(1 + rho0 g z_ij / B)^(1/gamma) - 1], equal to that order).  Linear in x_ij, so
-      the pair term stays antisymmetric.
-    The renormalised-gradient form of Antuono et al. (2010, CPC 181, 532; 2012, CPC 183, 2570)
-    is not offered: it needs a second pass over the pairs and the gradients of the halo.
+    (rho_i - rho_j)^H is the hydrostatic part of the difference, which the term must leave
+    alone (Fourtakas, Dominguez, Vacondio & Rogers 2019, Comput. Fluids 190, 346-361: the
+    diffusion of the dynamic density rho^D = rho^T - rho^H, as DualSPHysics' DDT2).  Here it is
+    the Tait law's hydrostatic difference by the trapezoidal rule, dP = rho g.dx, drho = dP/c^2:
+
+        (rho_i - rho_j)^H = (s_i + s_j)/2 g . x_ij,   s = rho / c^2,
+
+    given as s_i, s_j and g_x = g . x_ij (g = 0: the form of Molteni & Colagrossi 2009, CPC 180,
+    861, which diffuses a fluid at rest wherever the kernel is cut: free surface, walls, the
+    structure).  Fourtakas et al. write rho0 [(1 + rho0 g z_ij / B)^(1/gamma) - 1], exact to
+    first order in rho0 |g| z / B only (s = rho0 / c0^2): in a 0.1 m tank at rest at
+    c0 = 20 m/s (rho = 1.0024 rho0 at the floor, where s is 1.2 % below rho0 / c0^2) that
+    leaves 0.81 kg/m^3/s on the bottom row, against 0.13 with the local s (the rest comes from
+    the initial state, P = rho0 g (H - y), whose gradient is rho0 g rather than rho g).  The renormalised-gradient form of Antuono et al. (2010, CPC
+    181, 532; 2012, CPC 183, 2570) is not offered: it needs a second pass over the pairs and
+    the gradients of the halo.
 
     Antisymmetric in i, j (with V_i V_j as weights): sum_i V_i D_i = 0, so the term conserves
     the fluid's mass sum_i V_i rho_i exactly.  vol_j is V_j for fluid sources and 0 for wall
-    mirror images: no diffusive flux through a wall (zero-flux condition; a mirror image
+    mirror images: no diffusive flux through a wall (a zero-flux condition; a mirror image
     carries its original's density at the mirrored depth, which is not hydrostatic)."""
-    return vol_j * ((rho_i - rho_j) - (khx * dx + khy * dy)) * f * r2_ratio
+    return vol_j * ((rho_i - rho_j) - 0.5 * (s_i + s_j) * g_x) * f * r2_ratio
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
@@ -132,6 +135,25 @@ def laminar_viscosity_term(m, rhobar_inv, f, r2_ratio):
     Acts on every pair (also the wall images, whose tangential velocity is the original's:
     the walls stay free-slip)."""
     return m * rhobar_inv * f * r2_ratio
+
+
+@njit(inline="always", fastmath=True, error_model="numpy", cache=True)
+def hydrostatic_image_density(rho, g_dx, rho0, b, gamma):
+    """Density of a wall mirror image that carries the hydrostatic pressure at its own place
+    (``fluid.wall_pressure = "hydrostatic"``):
+
+        P' = P + rho g . (x' - x),   rho' = Tait^-1(P'),
+
+    x the original's position, x' the image's, g_dx = g . (x' - x): the image of a particle
+    above a floor sits 2d deeper and carries that much more pressure, so the wall imposes
+    dP/dn = rho g . n (the pressure condition of a wall under gravity) instead of dP/dn = 0,
+    which an image of the same density imposes (the paper's mirror, METHOD.md §1).  With
+    dP/dn = 0 a column at rest needs its bottom rows compressed by a few per cent to carry
+    its weight (rows 1.031 / 0.947 / 1.027 of rho g (H - y) in a 0.05 m tank at 2.5 mm with
+    alpha = 0.01), a layer that density diffusion then spreads and the column sinks into.
+    The same correction is the hydrostatic term of ghost-particle walls (Marrone et al. 2011,
+    CMAME 200, 1526; Adami, Hu & Adams 2012, JCP 231, 7057, Eq. 27)."""
+    return tait_density(tait_pressure(rho, rho0, b, gamma) + rho * g_dx, rho0, b, gamma)
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
@@ -162,5 +184,6 @@ def tait_density_np(p, rho0, c0, gamma):
 
 
 __all__ = ["tait_pressure", "tait_density", "sound_speed", "artificial_viscosity", "momentum_term",
-           "continuity_term", "density_diffusion_term", "laminar_viscosity_term", "xsph_weight", "hydrostatic_density", "tait_pressure_np",
+           "continuity_term", "density_diffusion_term", "laminar_viscosity_term",
+           "hydrostatic_image_density", "xsph_weight", "hydrostatic_density", "tait_pressure_np",
            "tait_density_np", "math"]

@@ -18,8 +18,8 @@ import numpy as np
 from numba import njit, prange
 
 from fsi.sph.equations import (artificial_viscosity_inv, continuity_term, density_diffusion_term,
-                               laminar_viscosity_term, momentum_term, sound_speed, tait_pressure,
-                               xsph_weight)
+                               hydrostatic_image_density, laminar_viscosity_term, momentum_term,
+                               sound_speed, tait_pressure, xsph_weight)
 from fsi.sph.kernel import f_of_q, f_of_q_inv, w_of_q
 from fsi.sph.integrate import final_kick_one
 from fsi.sph.parallel import fetch_add
@@ -28,20 +28,20 @@ PAD = 16         # vector width x unroll of the pair loop (8 doubles x 2 on AVX-
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
-def _row_sums(sx, sy, svx, svy, srho, spr, sc, svol, j0, j1, xi, yi, vxi, vyi, rhoi, pri, ci,
-              invh, ad, ad_h2, h, eta2, alpha, beta, m, kdiff, khx, khy, nu2):
+def _row_sums(sx, sy, svx, svy, srho, spr, sc, svol, ss, j0, j1, xi, yi, vxi, vyi, rhoi, pri, ci,
+              si, invh, ad, ad_h2, h, eta2, alpha, beta, m, kdiff, gdx, gdy, nu2):
     """Sums of Eq. 5-10, the density diffusion and the laminar viscosity over the contiguous
     source range [j0, j1) for one particle (a separate function so that LLVM sees a plain
-    reduction loop and vectorises it).  kdiff = 2 delta h c0, (khx, khy) the hydrostatic
-    density gradient of the diffusion's form, nu2 = 2 nu; svol = V_j of fluid sources, 0 of
-    mirror images.  The two terms are summed apart and added at the end: with kdiff = nu2 = 0
+    reduction loop and vectorises it).  kdiff = 2 delta h c0, (gdx, gdy) the gravity of the
+    diffusion's hydrostatic part (0 for the Molteni-Colagrossi form), nu2 = 2 nu; svol = V_j of
+    fluid sources, 0 of mirror images; ss = rho/c^2.  The two terms are summed apart and added at the end: with kdiff = nu2 = 0
     the rates are bitwise those of Eq. 5-10 alone."""
     a_x = 0.0; a_y = 0.0; d_r = 0.0; s_x = 0.0; s_y = 0.0
     d_d = 0.0; l_x = 0.0; l_y = 0.0
     # views starting at j0: the loop index is then provably >= 0, so numba emits no
     # negative-index wraparound and LLVM sees unit-stride loads
     px = sx[j0:j1]; py = sy[j0:j1]; pvx = svx[j0:j1]; pvy = svy[j0:j1]
-    prho = srho[j0:j1]; ppr = spr[j0:j1]; pc = sc[j0:j1]; pvol = svol[j0:j1]
+    prho = srho[j0:j1]; ppr = spr[j0:j1]; pc = sc[j0:j1]; pvol = svol[j0:j1]; ps = ss[j0:j1]
     for j in range(j1 - j0):
         dx = xi - px[j]
         dy = yi - py[j]
@@ -70,7 +70,8 @@ def _row_sums(sx, sy, svx, svy, srho, spr, sc, svol, j0, j1, xi, yi, vxi, vyi, r
         s_x -= wx * dvx
         s_y -= wx * dvy
         r2r = r2 * inv_dmu
-        d_d += density_diffusion_term(pvol[j], rhoi, prho[j], khx, khy, dx, dy, f, r2r)
+        d_d += density_diffusion_term(pvol[j], rhoi, prho[j], si, ps[j], gdx * dx + gdy * dy, f,
+                                      r2r)
         lv = laminar_viscosity_term(m, rb_inv, f, r2r)
         l_x += lv * dvx
         l_y += lv * dvy
@@ -79,13 +80,15 @@ def _row_sums(sx, sy, svx, svy, srho, spr, sc, svol, j0, j1, xi, yi, vxi, vyi, r
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
 def _eos(r, rho0, b, c0, gamma):
-    """P/rho^2 (Eq. 11) and c of a source of density r ."""
-    return tait_pressure(r, rho0, b, gamma) / (r * r), sound_speed(r, rho0, c0, gamma)
+    """P/rho^2 (Eq. 11), c and rho/c^2 (the density diffusion's hydrostatic slope) of a source
+    of density r."""
+    c = sound_speed(r, rho0, c0, gamma)
+    return tait_pressure(r, rho0, b, gamma) / (r * r), c, r / (c * c)
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
 def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy, ncx, ncy,
-              h, m, alpha, beta, kdiff, khx, khy, nu2, rho0, b, c0, gamma, kick, dt, gx, gy, vh,
+              h, m, alpha, beta, kdiff, gdx, gdy, nu2, rho0, b, c0, gamma, kick, dt, gx, gy, vh,
               rhoh, v, a, rho, drho, p, xs, p_last, rho_last, nthreads, ctr):
     """The pair loop: rates of the owned particles (Eq. 5-10, density diffusion, laminar
     viscosity: :func:`_row_sums`) and the final kick.  Sources [0, nb) are fluid (owned, halo),
@@ -121,11 +124,11 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy,
     cap = maxband + PAD
     # per-thread buffers, allocated here: numba would hoist an allocation of loop-invariant
     # size out of the prange body and so share it between the threads
-    buf = np.empty((nthreads, 8, cap))
+    buf = np.empty((nthreads, 9, cap))
     cols = np.empty((nthreads, ncx + 1), np.int64)
     for t in prange(nthreads):
         bx = buf[t, 0]; by = buf[t, 1]; bvx = buf[t, 2]; bvy = buf[t, 3]
-        brho = buf[t, 4]; bpr = buf[t, 5]; bc = buf[t, 6]; bvol = buf[t, 7]
+        brho = buf[t, 4]; bpr = buf[t, 5]; bc = buf[t, 6]; bvol = buf[t, 7]; bs = buf[t, 8]
         col = cols[t]
         while True:
             cy = fetch_add(ctr, 0, 1)
@@ -150,13 +153,13 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy,
                         bx[L] = sx[j]; by[L] = sy[j]; bvx[L] = svx[j]; bvy[L] = svy[j]
                         rj = srho[j]
                         brho[L] = rj
-                        bpr[L], bc[L] = _eos(rj, rho0, b, c0, gamma)
+                        bpr[L], bc[L], bs[L] = _eos(rj, rho0, b, c0, gamma)
                         bvol[L] = m / rj if j < nb else 0.0
                         L += 1
             col[ncx] = L
             for j in range(L, L + PAD):
                 bx[j] = far; by[j] = far; bvx[j] = 0.0; bvy[j] = 0.0
-                brho[j] = 1.0; bpr[j] = 0.0; bc[j] = 0.0; bvol[j] = 0.0
+                brho[j] = 1.0; bpr[j] = 0.0; bc[j] = 0.0; bvol[j] = 0.0; bs[j] = 0.0
             for ix in range(ncx):
                 c = row0 + ix
                 lo = col[max(ix - nc, 0)]
@@ -167,17 +170,32 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy,
                     if i >= nreal:
                         continue
                     ri = srho[i]
-                    pri, ci = _eos(ri, rho0, b, c0, gamma)
-                    a_x, a_y, d_r, s_x, s_y = _row_sums(bx, by, bvx, bvy, brho, bpr, bc, bvol, lo,
-                                                        hi, sx[i], sy[i], svx[i], svy[i], ri,
-                                                        pri, ci, invh, ad, ad_h2, h, eta2,
-                                                        alpha, beta, m, kdiff, khx, khy, nu2)
+                    pri, ci, si = _eos(ri, rho0, b, c0, gamma)
+                    a_x, a_y, d_r, s_x, s_y = _row_sums(bx, by, bvx, bvy, brho, bpr, bc, bvol, bs,
+                                                        lo, hi, sx[i], sy[i], svx[i], svy[i], ri,
+                                                        pri, ci, si, invh, ad, ad_h2, h, eta2,
+                                                        alpha, beta, m, kdiff, gdx, gdy, nu2)
                     if kick:
                         final_kick_one(i, vh, rhoh, a_x, a_y, d_r, s_x, s_y, gx, gy, dt, rho0, b,
                                        gamma, v, a, rho, drho, p, xs, p_last, rho_last)
                     else:
                         a[i, 0] = a_x + gx; a[i, 1] = a_y + gy; drho[i] = d_r
                         xs[i, 0] = s_x; xs[i, 1] = s_y
+
+
+@njit(fastmath=True, error_model="numpy", cache=True)
+def hydrostatic_images(sx, sy, srho, nb, nimg, gx, gy, rho0, b, gamma):
+    """Give every wall mirror image the hydrostatic density at its place
+    (:func:`fsi.sph.equations.hydrostatic_image_density`).  The images follow the nb base
+    sources, those of base source i (nimg[i] of them) together and in base order
+    (:func:`fsi.sph.pipeline.place`), which gives each image its original."""
+    o = nb
+    for i in range(nb):
+        xi = sx[i]; yi = sy[i]; ri = srho[i]
+        for k in range(nimg[i]):
+            srho[o] = hydrostatic_image_density(ri, gx * (sx[o] - xi) + gy * (sy[o] - yi), rho0, b,
+                                                gamma)
+            o += 1
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
@@ -192,7 +210,7 @@ def sorted_sources(sx, sy, svx, svy, srho, order, nreal, nb, rho0, b, c0, gamma)
     for k in range(n):
         j = order[k]
         ox[k] = sx[j]; oy[k] = sy[j]; ovx[k] = svx[j]; ovy[k] = svy[j]; orho[k] = srho[j]
-        opr[k], oc[k] = _eos(srho[j], rho0, b, c0, gamma)
+        opr[k], oc[k], _ = _eos(srho[j], rho0, b, c0, gamma)
         orig[k] = j if j < nreal else (-1 if j < nb else -2)
         pos[j] = k
     return ox, oy, ovx, ovy, orho, opr, oc, orig, pos

@@ -94,12 +94,12 @@ class FluidSolver:
         self.diffusion_form = getattr(fluid, "diffusion_form", "fourtakas")
         self.g = np.array([float(gravity[0]), float(gravity[1])])
         # the pair loop's coefficients of the density diffusion and the laminar viscosity
-        # (fsi.sph.equations): 2 delta h c0, the hydrostatic density gradient rho0 g / c0^2 of
-        # the Fourtakas form (zero for Molteni-Colagrossi), 2 nu
+        # (fsi.sph.equations): 2 delta h c0, the gravity of the Fourtakas form's hydrostatic
+        # part (zero for Molteni-Colagrossi), 2 nu
         self.kdiff = 2.0 * self.delta * self.h * self.c0
-        kh = self.rho0 / self.c0 ** 2 if self.diffusion_form == "fourtakas" else 0.0
-        self.kh = (kh * self.g[0], kh * self.g[1])
+        self.gdiff = self.g.copy() if self.diffusion_form == "fourtakas" else np.zeros(2)
         self.nu2 = 2.0 * self.nu
+        self.hydrostatic_walls = getattr(fluid, "wall_pressure", "mirror") == "hydrostatic"
         self.seg, self.adj = wallmod.segments(walls)
         self.csx, self.csy = self.h, 2.0 * self.h      # pair-loop cells (rates.pair_rows)
         self.dmin = 1e-3 * self.dx
@@ -229,6 +229,9 @@ class FluidSolver:
         T = parallel.nthreads()
         pipeline.place(self._sx, self._sy, self._svx, self._svy, self._srho, nb, self._nimg, moff, self.seg,
                        self.adj, 2.0 * self.h, *grid.params(), self._scell, T, parallel.counter())
+        if self.hydrostatic_walls and nm:
+            rates.hydrostatic_images(self._sx, self._sy, self._srho, nb, self._nimg, self.g[0], self.g[1],
+                                     self.rho0, self.B, self.gamma)
         t1 = time.perf_counter()
         order, start = neighbours.counting_order(self._scell, ns, grid.ncells)
         t2 = time.perf_counter()
@@ -239,7 +242,7 @@ class FluidSolver:
             v = a; rho = p = p_last = rho_last = drho          # unused (same types)
         rates.pair_rows(self._sx, self._sy, self._svx, self._svy, self._srho, order, start, n, nb,
                         *grid.params(), self.h, self.mass, self.alpha, self.beta, self.kdiff,
-                        self.kh[0], self.kh[1], self.nu2, self.rho0, self.B, self.c0, self.gamma,
+                        self.gdiff[0], self.gdiff[1], self.nu2, self.rho0, self.B, self.c0, self.gamma,
                         kick, float(dt), self.g[0], self.g[1], vh, rhoh, v, a, rho, drho, p, xs,
                         p_last, rho_last, T, parallel.counter())
         t3 = time.perf_counter()

@@ -1,0 +1,161 @@
+"""Tests of the fluid model beyond the paper's Eq. 5-11 (fsi/sph/equations.py): the density
+diffusion of delta-SPH, the laminar viscosity, the hydrostatic wall images, and the default
+model (``fluid.scheme = "delta_sph"``) on a tank at rest and a dam break.
+
+Each term is checked against an analytical value or an exact property, each with a tolerance
+stated from the measured error.  All runs use one numba thread (the result does not depend on
+the thread count).  Convergence studies are in ``python -m fsi.report``, not here.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fsi.case import FLUID_SCHEMES, Block, FluidConfig, Wall
+from fsi.sph.equations import tait_pressure_np
+from fsi.sph.solver import FluidSolver
+
+G = 9.81
+RHO0 = 1000.0
+
+
+def fluid(dx, blocks, c0=20.0, scheme="delta_sph", **over):
+    """A FluidConfig with the model of ``scheme`` (fsi.case.FLUID_SCHEMES), keys overridden."""
+    m = {**FLUID_SCHEMES[scheme], **over}
+    return FluidConfig(density=RHO0, sound_speed=c0, spacing=dx, smoothing_ratio=1.3, gamma=7.0,
+                       alpha=m["alpha"], beta=m["beta"], xsph=0.05, blocks=[Block(*b) for b in blocks],
+                       delta=m["delta"], diffusion_form=m["form"],
+                       laminar_viscosity=m["laminar_viscosity"], wall_pressure=m["wall_pressure"])
+
+
+def tank(width, height):
+    return [Wall([(0.0, height), (0.0, 0.0), (width, 0.0), (width, height)])]
+
+
+def rates_at(F):
+    """Accelerations and density rates of the solver's current x, v, rho (no time step)."""
+    a, d, xs = np.empty_like(F.a), np.empty_like(F.drho), np.empty_like(F.xs)
+    F._evaluate(a, d, xs)
+    return a, d
+
+
+def interior(F, L, margin):
+    return np.all(np.abs(F.x - L / 2) < L / 2 - margin, axis=1)
+
+
+# ---------------------------------------------------------------- the terms, one at a time
+def test_density_diffusion_is_delta_h_c0_laplacian():
+    """No gravity, fluid at rest, rho = rho0 + cos(k x) on a 60 x 60 lattice (wavelength 20 dx):
+    the continuity term is zero and the diffusion must be delta h c0 lap(rho) =
+    -delta h c0 k^2 (rho - rho0) (Molteni & Colagrossi 2009) at particles 3h inside the
+    block.  Measured: 0.50 % largest relative error (the kernel's k h = 0.41); tolerance 2 %."""
+    dx, L = 0.001, 0.06
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (L, L))], alpha=0.0, laminar_viscosity=0.0), [], (0.0, 0.0),
+                    None, threads=1)
+    k = 2 * math.pi / (20 * dx)
+    F.rho[:] = RHO0 + np.cos(k * F.x[:, 0])
+    F.v[:] = 0.0
+    _, d = rates_at(F)
+    exact = -F.delta * F.h * F.c0 * k * k * (F.rho - RHO0)
+    inner = interior(F, L, 3 * F.h)
+    err = np.abs(d[inner] - exact[inner]).max() / np.abs(exact[inner]).max()
+    assert err < 0.02, err
+
+
+def test_density_diffusion_conserves_mass():
+    """The term moves density between fluid particles only: sum_i V_i D_i = 0 (V_i = m/rho_i),
+    i.e. the fluid's mass sum_i V_i rho_i is unchanged, to round-off, also next to walls
+    (whose images take no part in it) and with the hydrostatic part.  Fluid at rest with a
+    random density (+-1 kg/m^3) in a tank under gravity, so the rates are the term alone.
+    Measured: |sum V D| / sum |V D| = 0 (or ~1e-18); tolerance 1e-12."""
+    dx = 0.0025
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.05, 0.05))]), tank(0.05, 0.1), (0.0, -G), None, threads=1)
+    F.rho[:] += np.random.default_rng(1).uniform(-1.0, 1.0, F.rho.shape)
+    F.v[:] = 0.0
+    _, d = rates_at(F)
+    vd = F.mass / F.rho * d
+    assert np.abs(vd).sum() > 0.0
+    assert abs(vd.sum()) <= 1e-12 * np.abs(vd).sum(), (vd.sum(), np.abs(vd).sum())
+
+
+def test_fourtakas_form_leaves_the_hydrostatic_state_alone():
+    """A 0.1 m column at rest in its hydrostatic initial state: the Molteni-Colagrossi form
+    diffuses the hydrostatic density gradient where the kernel is cut (measured: up to 57
+    kg/m^3/s at the free surface); the hydrostatic form of Fourtakas et al. (2019) must not
+    (measured: at most 0.13, at the floor, from the initial state's rho0 g in place of
+    rho g; 0.81 with the first-order rho0/c0^2 of Fourtakas et al.'s own expression).
+    Tolerance: 1 % of the Molteni-Colagrossi figure."""
+    dx = 0.0025
+    out = {}
+    for form in ("fourtakas", "molteni"):
+        F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.1, 0.1))], form=form), tank(0.1, 0.2), (0.0, -G), None,
+                        threads=1)
+        _, d = rates_at(F)
+        out[form] = np.abs(d).max()
+    assert out["molteni"] > 10.0, out
+    assert out["fourtakas"] < 0.01 * out["molteni"], out
+
+
+def test_laminar_viscosity_is_nu_laplacian_of_v():
+    """No gravity, uniform density, a shear wave v_x = U sin(k y) (wavelength 20 dx), no
+    artificial viscosity: the acceleration must be nu lap(v) = -nu k^2 v_x (Lo & Shao 2002)
+    at particles 3h inside the block, and zero across.  Measured: 0.41 % largest relative
+    error; tolerance 2 %."""
+    dx, L, nu = 0.001, 0.06, 1e-3
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (L, L))], alpha=0.0, delta=0.0, laminar_viscosity=nu), [],
+                    (0.0, 0.0), None, threads=1)
+    k = 2 * math.pi / (20 * dx)
+    F.rho[:] = RHO0
+    F.v[:, 0] = 0.1 * np.sin(k * F.x[:, 1])
+    F.v[:, 1] = 0.0
+    a, _ = rates_at(F)
+    exact = -nu * k * k * F.v[:, 0]
+    inner = interior(F, L, 3 * F.h)
+    assert np.abs(a[inner, 0] - exact[inner]).max() < 0.02 * np.abs(exact[inner]).max()
+    assert np.abs(a[inner, 1]).max() < 1e-9 * np.abs(exact[inner]).max()
+
+
+def test_hydrostatic_wall_images_carry_the_hydrostatic_pressure():
+    """With fluid.wall_pressure = "hydrostatic" the floor's image of a particle at height y
+    sits at -y and carries P + rho g 2y (fsi.sph.equations.hydrostatic_image_density), so a
+    column in its initial (hydrostatic) state starts in balance at the floor: the bottom
+    row's vertical acceleration, which with same-density images is of order g (the images
+    impose dP/dn = 0), must be small.  Measured at 2.5 mm, c0 = 20 m/s, 0.05 m column,
+    away from the side walls: bottom row |a_y| at most 0.063 m/s^2 with hydrostatic images
+    (as in the rows above) against 5.4 with same-density images; tolerance 0.3 m/s^2."""
+    dx = 0.0025
+    acc = {}
+    for wp in ("hydrostatic", "mirror"):
+        F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.05, 0.05))], wall_pressure=wp), tank(0.05, 0.1), (0.0, -G),
+                        None, threads=1)
+        a, _ = rates_at(F)
+        bottom = (F.x[:, 1] < dx) & (F.x[:, 0] > 2 * F.h) & (F.x[:, 0] < 0.05 - 2 * F.h)
+        acc[wp] = np.abs(a[bottom, 1]).max()
+    assert acc["mirror"] > 2.0, acc
+    assert acc["hydrostatic"] < 0.3, acc
+
+
+# ---------------------------------------------------------------- the default model in use
+def test_default_model_keeps_a_tank_at_rest():
+    """A 0.05 m column at rest in a tank (2.5 mm, c0 = 20 m/s), the default fluid model,
+    0.3 s (9230 steps): it must stay at rest and hydrostatic.  Measured: fastest particle
+    4.1e-4 m/s (3.4e-2 with same-density wall images, where the column sinks into the floor;
+    sqrt(g H) = 0.70 m/s), each of the bottom three rows' mean pressure within 1.0 % of
+    rho g (H - y) (0.991 / 0.991 / 0.990), the free surface within 1.3e-4 dx of its start.
+    Tolerances: speed 2e-3 m/s (5x), rows within 2.5 %, surface within 1e-3 dx."""
+    dx, W, H = 0.0025, 0.05, 0.05
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (W, H))]), tank(W, 2 * H), (0.0, -G), None, threads=1)
+    top0 = F.x[:, 1].max()
+    dt = F.stable_dt(0.2)
+    for _ in range(int(0.3 / dt)):
+        F.step(dt)
+    speed = np.hypot(F.v[:, 0], F.v[:, 1]).max()
+    assert speed < 2e-3, speed
+    for row in range(3):
+        y = (row + 0.5) * dx
+        sel = np.abs(F.x[:, 1] - y) < 0.3 * dx
+        ratio = tait_pressure_np(F.rho[sel], RHO0, F.c0, F.gamma).mean() / (RHO0 * G * (H - y))
+        assert sel.sum() == round(W / dx) and abs(ratio - 1.0) < 0.025, (row, sel.sum(), ratio)
+    assert abs(F.x[:, 1].max() - top0) < 1e-3 * dx, (F.x[:, 1].max() - top0) / dx

@@ -139,9 +139,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "probe": {
         "name": Key("str", required=True),
         "quantity": Key("str", required=True,
-                        choices=("displacement", "velocity", "water_level", "pressure",
+                        choices=("displacement", "velocity", "water_level", "pressure", "surge_front",
                                  "fluid_force", "fluid_moment")),
-        "point": Key("points1"),     # required by every quantity but fluid_force (checked in validate)
+        "point": Key("points1"),     # required by all but fluid_force, surge_front (checked in validate)
         "component": Key("str", "x", choices=("x", "y")),
     },
 }
@@ -264,7 +264,7 @@ class CouplingConfig:
 class Probe:
     name: str
     quantity: str
-    point: tuple[float, ...] | None   # (x, y), (x,) for water_level, None for fluid_force
+    point: tuple[float, ...] | None   # (x, y), (x,) for water_level, None for fluid_force, surge_front
     component: str
 
 
@@ -512,13 +512,13 @@ def validate(tree: dict, source: str = "") -> Case:
         names.add(p.name)
         if p.quantity in ("displacement", "velocity") and structure is None:
             raise CaseError(f"probe[{i}].quantity", p.quantity, "a fluid quantity: this scene has no [structure]")
-        if p.quantity in ("water_level", "pressure") and fluid is None:
+        if p.quantity in ("water_level", "pressure", "surge_front") and fluid is None:
             raise CaseError(f"probe[{i}].quantity", p.quantity, "a structure quantity: this scene has no [fluid]")
         if p.quantity in ("fluid_force", "fluid_moment") and not (fluid is not None and structure is not None):
             raise CaseError(f"probe[{i}].quantity", p.quantity,
                             "a quantity this scene has: fluid_force and fluid_moment need a fluid and a structure")
         if p.point is None:
-            if p.quantity != "fluid_force":
+            if p.quantity not in ("fluid_force", "surge_front"):
                 raise CaseError(f"probe[{i}].point", None, "a value (this key is required)")
         elif p.quantity != "water_level" and len(p.point) != 2:
             raise CaseError(f"probe[{i}].point", list(p.point), "a point [x, y]")

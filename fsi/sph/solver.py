@@ -460,12 +460,20 @@ class FluidSolver:
         den = self._allreduce(float(np.sum(vol * w)), "sum")
         return num / den if den > 0.0 else 0.0
 
+    def surge_front(self) -> float:
+        """The front of a surge along +x: the largest particle x plus dx/2 (a column of k
+        particles from a wall at 0 reads k dx at rest; the dam break's z of Martin & Moyce)."""
+        return self._allreduce(float(self.x[:, 0].max()) if self.x.shape[0] else -math.inf, "max") + 0.5 * self.dx
+
     def probe(self, probe) -> float:
-        """"water_level" at probe.point[0], "pressure" at probe.point (collective)."""
+        """"water_level" at probe.point[0], "pressure" at probe.point, "surge_front"
+        (collective)."""
         if probe.quantity == "water_level":
             return self.water_level(probe.point[0])
         if probe.quantity == "pressure":
             return self.pressure_at(probe.point)
+        if probe.quantity == "surge_front":
+            return self.surge_front()
         raise ValueError(f"probe {probe.name}: the fluid has no quantity {probe.quantity!r}")
 
     # ------------------------------------------------------------------ diagnostics

@@ -9,9 +9,9 @@ the thread count).  Convergence studies are in ``python -m fsi.report``, not her
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
-import pytest
 
 from fsi.case import FLUID_SCHEMES, Block, FluidConfig, Wall
 from fsi.sph.equations import tait_pressure_np
@@ -19,6 +19,7 @@ from fsi.sph.solver import FluidSolver
 
 G = 9.81
 RHO0 = 1000.0
+REFERENCE = Path(__file__).resolve().parents[1] / "validation"
 
 
 def fluid(dx, blocks, c0=20.0, scheme="delta_sph", **over):
@@ -137,6 +138,35 @@ def test_hydrostatic_wall_images_carry_the_hydrostatic_pressure():
     assert acc["hydrostatic"] < 0.3, acc
 
 
+def test_density_diffusion_damps_acoustic_noise():
+    """A 0.05 m box of fluid at rest, no gravity, density noise of 0.05 kg/m^3 per particle,
+    500 steps at Courant 0.23 (the gate cases' step): the acoustic energy (kinetic + Tait
+    internal) must fall.  The one-evaluation leap-frog is Heun's method for the (rho, v) pair
+    (fsi.sph.integrate), which amplifies undamped acoustics (measured without any dissipation:
+    E/E0 = 1.44); the default model's density diffusion removes it.  Measured E/E0: 0.0031
+    with the default model, 0.71 with its alpha = 0.01 alone (delta = 0), 0.046 with the
+    paper's alpha = 1.  Tolerance: below 0.01 (3x), and above 0.3 without the diffusion."""
+    from fsi.energy import tait_specific_energy
+    dx, L = 0.0025, 0.05
+    out = {}
+    for delta in (0.1, 0.0):
+        F = FluidSolver(fluid(dx, [((0.0, 0.0), (L, L))], delta=delta), tank(L, L), (0.0, 0.0), None, threads=1)
+        F.rho[:] += np.random.default_rng(0).normal(0.0, 0.05, F.rho.shape)
+        F.p[:] = tait_pressure_np(F.rho, RHO0, F.c0, F.gamma)
+        F._mark()
+        F._evaluate(F.a, F.drho, F.xs)
+
+        def energy():
+            return F.mass * (0.5 * np.sum(F.v ** 2) + np.sum(tait_specific_energy(F.rho, RHO0, F.c0, F.gamma)))
+        e0 = energy()
+        dt = 0.23 * F.h / F.c0
+        for _ in range(500):
+            F.step(dt)
+        out[delta] = energy() / e0
+    assert out[0.1] < 0.01, out
+    assert out[0.0] > 0.3, out
+
+
 # ---------------------------------------------------------------- the default model in use
 def test_default_model_keeps_a_tank_at_rest():
     """A 0.05 m column at rest in a tank (2.5 mm, c0 = 20 m/s), the default fluid model,
@@ -159,3 +189,40 @@ def test_default_model_keeps_a_tank_at_rest():
         ratio = tait_pressure_np(F.rho[sel], RHO0, F.c0, F.gamma).mean() / (RHO0 * G * (H - y))
         assert sel.sum() == round(W / dx) and abs(ratio - 1.0) < 0.025, (row, sel.sum(), ratio)
     assert abs(F.x[:, 1].max() - top0) < 1e-3 * dx, (F.x[:, 1].max() - top0) / dx
+
+
+def test_default_model_dam_break_surge_front():
+    """The dam break of tests/test_sph.py (column a = 0.1 m wide, 2a high, dx = a/40, c0 = 20
+    m/s) with the default model: the surge front Z = z/a against T = t sqrt(2g/a) at every
+    experimental point with 0 < T <= 3 of Martin & Moyce (1952, two column sizes) and
+    Koshizuka & Oka (1996) (validation/dam_break), each compared with the band the three
+    experiments span at that T.  The nearly inviscid, free-slip model runs ahead of the
+    experiments (whose gate release delays the start and whose floor is not free-slip), and the
+    front has converged: measured mean +14.7 % ahead of the single data sets at a/40, +14.0 % at
+    a/20; at most 14.1 % above the band's upper edge, nowhere below its lower edge.
+    Tolerance: 0.92 x the band's lower edge <= Z_sim <= 1.20 x its upper edge."""
+    a = 0.1
+    dx = a / 40
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (a, 2 * a))]), tank(5 * a, 3 * a), (0.0, -G), None, threads=1)
+    dt = F.stable_dt(0.25)
+    scale = math.sqrt(2 * G / a)
+    T, Z = [0.0], [1.0]
+    t = 0.0
+    while t * scale < 3.05:
+        F.step(dt)
+        t += dt
+        if F.steps % 10 == 0:
+            T.append(t * scale)
+            Z.append(F.surge_front() / a)
+    sets = {f.stem: np.loadtxt(f, delimiter=",", skiprows=1)
+            for f in sorted((REFERENCE / "dam_break").glob("exp_*surge_front*.csv"))}
+    assert len(sets) == 3, sorted(sets)
+    curves = [(np.concatenate([[0.0], d[:, 0]]), np.concatenate([[1.0], d[:, 1]])) for d in sets.values()]
+    bad = []
+    for name, d in sets.items():
+        for tk, zk in d[(d[:, 0] > 0) & (d[:, 0] <= 3.0)]:
+            zs = float(np.interp(tk, T, Z))
+            band = [np.interp(tk, ct, cz) for ct, cz in curves if ct[-1] >= tk]
+            if not 0.92 * min(band) <= zs <= 1.20 * max(band):
+                bad.append(f"{name} T={tk:.3f} Z_exp={zk:.3f} Z_sim={zs:.3f} band=[{min(band):.3f}, {max(band):.3f}]")
+    assert not bad, "surge front outside the tolerance:\n" + "\n".join(bad)

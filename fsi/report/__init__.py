@@ -5,6 +5,9 @@
     python -m fsi.report studies      # damping study (zeta = 0, 2, 5, 8 %), what limits the Antoci
                                       # comparison, the load on the gate, cost vs |d| (Fig. 15)
     python -m fsi.report stability    # the stability envelope
+    python -m fsi.report convergence  # each fluid model against its own refinement (Antoci gate,
+                                      # obstacle, dam break), two-error work-precision, the Antoci
+                                      # input band, the flow at the tip, pressure noise
     python -m fsi.report all
 
 The package: ``runner`` runs (or reuses, or resumes) the cases in ``RUNS/<case>/<label>/``;

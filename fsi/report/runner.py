@@ -138,18 +138,21 @@ def cfl_step(case: str, spacing: float) -> float:
     from fsi.sph.integrate import stable_dt_parts
     c = fcase.load(str(CASES / f"{case}.toml"), [f"fluid.spacing={spacing}"])
     g = float(np.hypot(*c.gravity))
-    return min(stable_dt_parts(c.fluid.h, c.fluid.sound_speed, c.fluid.alpha, 0.0, g, c.run.cfl).values())
+    return min(stable_dt_parts(c.fluid.h, c.fluid.sound_speed, c.fluid.alpha, 0.0, g, c.run.cfl,
+                               c.fluid.laminar_viscosity, c.fluid.delta).values())
 
 
 @dataclass
 class Context:
     """What every section gets: the command line, where runs and the report go, a log, and
-    what sections hand on to later ones (``work_precision``: case -> [(wall s, RMS m)])."""
+    what sections hand on to later ones (``work_precision``: case -> [(wall s, RMS m)];
+    ``convergence``: the convergence section's two errors)."""
     args: object
     runs: Path
     out: Path
     log: object = print
     work_precision: dict = field(default_factory=dict)
+    convergence: dict = field(default_factory=dict)     # case -> scheme -> [(wall s, RMS to limit, RMS to reference)]
 
     def mm_list(self, text: str) -> list[float]:
         """'4,2,1' (mm) -> [0.004, 0.002, 0.001] (m)."""

@@ -14,7 +14,16 @@ level after a step, so the coupling can overwrite it; the next step starts from 
 overwritten values.  The velocity-dependent terms (viscosity, XSPH) are evaluated with the
 predicted v* (the usual "modified velocity Verlet"); the XSPH displacement of a drift uses the
 sum of the previous evaluation (lagged by one step; it is a 5 % smoothing of the velocity).
-Second order for conservative forces, symplectic for the pressure part.
+Second order.  For the positions under a force that depends on x alone it is the symplectic
+velocity Verlet; but rho is kicked like v, and for the acoustic pair (rho, v) (drho/dt = L v,
+dv/dt = A rho, L A = -omega^2) the step is Heun's method: the amplification of a mode is
+1 + i theta - theta^2/2, |.|^2 = 1 + theta^4/4, theta = omega dt, so undamped acoustic noise grows
+at any step (a 0.05 m box with density noise, no dissipation: energy x1.44 over 500 steps at
+Courant c0 dt/h = 0.23, x10 over 2000; NaN within 2000 steps at 0.46).  Some dissipation must
+damp it: the paper's alpha = 1, or the density diffusion of delta-SPH (the same box: energy
+x0.003 over 500 steps; tests/test_fluid_model.py).  A scheme that is stable without
+dissipation up to theta = 2 (Verlet with rho drifted by the half-step velocity) needs the
+density rate and the acceleration from two passes over the pairs.
 
 Time step (``stable_dt``), the usual WCSPH limits (Monaghan 1992; Morris et al. 1997):
     acoustic     dt_c = cfl h / (c0 + max |v|)

@@ -1,0 +1,390 @@
+"""``python -m fsi.report convergence``: does the answer converge, and where does it part from
+the experiment?  (issue 12)
+
+For each fluid model (``--schemes``: the default ``fluid.scheme`` first, the paper's Eq. 5-11
+second) the Antoci gate, the elastic obstacle and the dam break are run at a family of
+spacings (each halving the last; a case that fixes ``run.dt`` keeps its Courant number), and
+:mod:`fsi.convergence` gives the successive RMS differences of the tip x (the dam break: the
+surge front), the observed order and the Richardson limit.  Then:
+
+* the work-precision diagram with two errors against wall time: against the limit of the
+  same model (the finest run where no limit can be formed: the discretisation error) and
+  against the experiment or the published curves;
+* the input band of the Antoci gate at ``--band-spacing``: the inputs the sources leave open
+  (E = 10 or 12 MPa, nu = 0, 0.4 or 0.49, damping 0-5 %), one at a time and at the two
+  corners of bending stiffness and damping; a measured band, no value adopted;
+* the flow at the gate's sharp tip: free slip against a tangential (friction) contact force;
+* the pressure noise: the hydrostatic tank's probe and the load on the Antoci gate.
+
+The default model's runs are the validation section's runs (same labels and overrides: they
+are shared); the other models' runs get the scheme's name appended to the label.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fsi import convergence as conv
+from fsi.report import plots
+from fsi.report import reference as ref
+from fsi.report.markdown import mm, table_head
+from fsi.report.runner import Context
+
+HEADING = ["## Convergence: each fluid model against its own refinement (issue 12)", ""]
+
+
+def add_options(p) -> None:
+    p.add_argument("--schemes", default="delta_sph,paper",
+                   help="fluid.scheme values compared (the first is the case default)")
+    p.add_argument("--conv-gate-spacings", default="4,2,1,0.5", help="Antoci gate spacings [mm]")
+    p.add_argument("--conv-obstacle-spacings", default="4,2,1", help="elastic obstacle spacings [mm]")
+    p.add_argument("--conv-dam-spacings", default="5,2.5,1.25", help="dam break spacings [mm] (a/20, a/40, a/80)")
+    p.add_argument("--band-spacing", default="1", help="spacing [mm] of the Antoci input band and tip study")
+
+
+# The extras of the validation section's runs, so that the default model's runs are shared.
+FRAMES = {"antoci_gate": ["run.frames_every=0.04"], "elastic_obstacle": ["run.frames_every=0.1"], "dam_break": []}
+
+
+def _schemes(ctx: Context) -> list[str]:
+    return ctx.args.schemes.split(",")
+
+
+def _family(ctx: Context, case: str, spacings, scheme: str, extra=()) -> list:
+    """The runs of ``case`` at ``spacings`` with fluid model ``scheme``."""
+    default = _schemes(ctx)[0]
+    ov = list(FRAMES.get(case, [])) + list(extra) + ([] if scheme == default else [f"fluid.scheme={scheme}"])
+    specs = ctx.specs(case, spacings, extra=ov)
+    if scheme != default:
+        for s in specs:
+            s.label += f"_{scheme}"
+    return specs
+
+
+def _ok(s: dict) -> bool:
+    return s.get("status") == "ok"
+
+
+def _study_table(title: str, rows: list, st: dict, unit_note: str, exp_label: str) -> list[str]:
+    """Markdown for one model's family: rows = [(label, summary, value at a time, peak, err vs
+    experiment)], st from fsi.convergence.study."""
+    md = [f"#### {title}", ""]
+    md += table_head("run", "status", "wall [s]", unit_note, "peak [mm]", "RMS difference to the next finer [mm]",
+                     "observed order", "RMS to the finest [mm]", "RMS to the Richardson limit [mm]",
+                     f"RMS vs {exp_label} [mm]")
+    for k, (label, s, v, pk, ex) in enumerate(rows):
+        d = st["diffs"][k] if k < len(st["diffs"]) else math.nan
+        p = st["orders"][k] if k < len(st["orders"]) else math.nan
+        md.append(f"| {label} | {s.get('status')} | {s.get('wall_seconds', 0):.0f} | {mm(v)} | {mm(pk)} | {mm(d)} | "
+                  f"{'—' if not math.isfinite(p) else f'{p:.2f}'} | {mm(st['to_finest'][k])} | {mm(st['to_limit'][k])} | "
+                  f"{mm(ex)} |")
+    lim = st["limit"]
+    md += ["", ("Richardson limit from the two finest runs with the finest observed order "
+                f"p = {st['order']:.2f}." if lim is not None else
+                "No Richardson limit: the observed order is not a positive number (the runs are not in the "
+                "asymptotic range)."), ""]
+    return md
+
+
+def _family_study(ctx: Context, case: str, spacings, scheme: str, key: str, t_at: float, window,
+                  exp_error, extra=()):
+    """Run one family; returns (rows, study, curves, work-precision points)."""
+    rows, runs, curves, wp = [], [], [], []
+    for sp, (spec, s, pr) in zip(spacings, ctx.run_all(_family(ctx, case, spacings, scheme, extra))):
+        if pr is None:
+            continue
+        t, u = pr["time"], pr[key]
+        rows.append((spec.label, s, float(np.interp(t_at, t, u)) if t[-1] >= t_at else math.nan,
+                     float(np.max(u)), exp_error(pr)))
+        runs.append((sp, t, u))
+        curves.append((spec.label, pr))
+    st = conv.study(runs, window) if len(runs) >= 2 else None
+    if st is not None:
+        ref_err = st["to_limit"] if st["limit"] is not None else st["to_finest"]
+        for k, (label, s, v, pk, ex) in enumerate(rows):
+            if _ok(s):
+                wp.append((s.get("wall_seconds", 0.0), ref_err[k], ex))
+    return rows, st, curves, wp
+
+
+def gate(ctx: Context) -> list[str]:
+    """The Antoci gate at --conv-gate-spacings, each model."""
+    sp = ctx.mm_list(ctx.args.conv_gate_spacings)
+    md = [f"### Antoci gate: tip x, self-convergence over {conv.WINDOW[0]:g}-{conv.WINDOW[1]:g} s", ""]
+    allc = []
+    for scheme in _schemes(ctx):
+        ctx.log(f"[convergence: antoci_gate, {scheme}]")
+        rows, st, curves, wp = _family_study(
+            ctx, "antoci_gate", sp, scheme, "tip_x", 0.30, conv.WINDOW,
+            lambda pr: ref.antoci_errors(pr["time"], pr["tip_x"], pr["tip_y"])["x"]["rms"])
+        ctx.convergence.setdefault("antoci_gate", {})[scheme] = wp
+        if st is not None:
+            md += _study_table(f"fluid.scheme = {scheme}", rows, st, "tip x at 0.30 s [mm]", "experiment (t ≤ 0.36 s)")
+            if st["limit"] is not None:
+                md += [f"Richardson limit of tip x at 0.30 s: "
+                       f"{mm(float(np.interp(0.30, st['grid'], st['limit'])))} mm (experiment ≈ 38 mm).", ""]
+        allc += [(f"{lab} {scheme}", pr) for lab, pr in curves]
+    if allc:
+        md += [f"![gate convergence]({plots.plot_antoci(allc, ctx.out, 'convergence_antoci_tip')})", ""]
+    return md
+
+
+def obstacle(ctx: Context) -> list[str]:
+    """The elastic obstacle at --conv-obstacle-spacings, each model (window 0.02-0.7 s)."""
+    sp = ctx.mm_list(ctx.args.conv_obstacle_spacings)
+    window = (0.02, ref.OBSTACLE_T_MAX)
+    md = [f"### Elastic obstacle: tip x, self-convergence over {window[0]:g}-{window[1]:g} s", ""]
+    allc = []
+    for scheme in _schemes(ctx):
+        ctx.log(f"[convergence: elastic_obstacle, {scheme}]")
+        rows, st, curves, wp = _family_study(ctx, "elastic_obstacle", sp, scheme, "tip_x", 0.30, window,
+                                             lambda pr: ref.obstacle_errors(pr["time"], pr["tip_x"])["rms"])
+        ctx.convergence.setdefault("elastic_obstacle", {})[scheme] = wp
+        if st is not None:
+            md += _study_table(f"fluid.scheme = {scheme}", rows, st, "tip x at 0.30 s [mm]",
+                               "mean of the 4 published curves")
+        allc += [(f"{lab} {scheme}", pr) for lab, pr in curves]
+    if allc:
+        md += [f"![obstacle convergence]({plots.plot_obstacle(allc, ctx.out, 'convergence_obstacle_tip')})", ""]
+    return md
+
+
+def dam_break_sets() -> dict[str, np.ndarray]:
+    """The three surge-front experiments (validation/dam_break): {name: [[T, Z], ...]}."""
+    d = ref.reference_dir() / "dam_break"
+    return {f.stem: np.loadtxt(f, delimiter=",", skiprows=1) for f in sorted(d.glob("exp_*surge_front*.csv"))}
+
+
+A_DAM, G = 0.1, 9.81          # the dam break's column width [m] (cases/dam_break.toml), gravity
+
+
+def dam_front_error(pr) -> float:
+    """RMS of z_sim - z_exp [m] at every experimental point with 0 < T <= 3 of the three data
+    sets (z = Z a, T = t sqrt(2 g / a); the surge_front probe, (0, a) added at t = 0)."""
+    scale = math.sqrt(2 * G / A_DAM)
+    t = np.concatenate([[0.0], pr["time"]])
+    z = np.concatenate([[A_DAM], pr["front"]])
+    e = []
+    for d in dam_break_sets().values():
+        for T, Z in d[(d[:, 0] > 0) & (d[:, 0] <= 3.0)]:
+            e.append(float(np.interp(T / scale, t, z)) - Z * A_DAM)
+    return float(np.sqrt(np.mean(np.square(e))))
+
+
+def dam_break(ctx: Context) -> list[str]:
+    """The dam break at --conv-dam-spacings, each model: the surge front (T <= 3)."""
+    sp = ctx.mm_list(ctx.args.conv_dam_spacings)
+    window = (0.0, 3.0 / math.sqrt(2 * G / A_DAM))
+    md = [f"### Dam break: surge front z, self-convergence over T = t √(2g/a) ≤ 3 ({window[1]:.3f} s)", ""]
+    curves_all = []
+    for scheme in _schemes(ctx):
+        ctx.log(f"[convergence: dam_break, {scheme}]")
+        rows, st, curves, wp = _family_study(ctx, "dam_break", sp, scheme, "front", 0.15, window, dam_front_error)
+        ctx.convergence.setdefault("dam_break", {})[scheme] = wp
+        if st is not None:
+            md += _study_table(f"fluid.scheme = {scheme}", rows, st, "front at 0.15 s [mm]",
+                               "Martin & Moyce, Koshizuka & Oka")
+        curves_all += [(f"{lab} {scheme}", pr) for lab, pr in curves]
+    if curves_all:
+        plt = plots.pyplot()
+        fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+        scale = math.sqrt(2 * G / A_DAM)
+        for name, d in dam_break_sets().items():
+            ax.plot(d[:, 0], d[:, 1], "o", mfc="none", label=name.replace("exp_", ""))
+        for lab, pr in curves_all:
+            ax.plot(pr["time"] * scale, pr["front"] / A_DAM, lw=1.5, label=f"fsi {lab}")
+        ax.set_xlim(0, 3.2)
+        ax.set_ylim(1, 4.5)
+        ax.set_xlabel("T = t √(2g/a)")
+        ax.set_ylabel("Z = z / a")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+        md += [f"![dam break front]({plots.save(fig, ctx.out, 'convergence_dam_front')})", ""]
+    return md
+
+
+def work_precision(ctx: Context) -> list[str]:
+    """Two errors against wall time, from the families above."""
+    if not ctx.convergence:
+        return []
+    plt = plots.pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), dpi=110)
+    for case, by_scheme in ctx.convergence.items():
+        for scheme, pts in by_scheme.items():
+            pts = sorted(p for p in pts if p[0] > 0)
+            if not pts:
+                continue
+            w = np.array([p[0] for p in pts])
+            for ax, k in zip(axes, (1, 2)):
+                e = np.array([p[k] for p in pts]) * 1e3
+                m = np.isfinite(e) & (e > 0)
+                if m.any():
+                    ax.loglog(w[m], e[m], "o-" if scheme == _schemes(ctx)[0] else "s--", label=f"{case}, {scheme}")
+    axes[0].set_ylabel("RMS to the Richardson limit (or finest run) of the same model [mm]")
+    axes[1].set_ylabel("RMS vs experiment / published curves [mm]")
+    for ax, title in zip(axes, ("discretisation error", "error against the reference")):
+        ax.set_xlabel(f"wall time [s] ({ctx.args.ranks} ranks)")
+        ax.set_title(title)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=6)
+    return ["### Work-precision: two errors against wall time", "",
+            "Left: each run against its own model's Richardson limit (the finest run where none can be formed: "
+            "that run itself is then left out); right: against the experiment (Antoci gate, dam break) or the mean of "
+            "the four published curves (elastic obstacle).", "",
+            f"![work-precision, two errors]({plots.save(fig, ctx.out, 'work_precision_two_errors')})", ""]
+
+
+# ------------------------------------------------------------------ the input band
+BAND = [
+    ("reference: E = 10 MPa, ν = 0.4, ζ = 2 % (the paper)", []),
+    ("E = 12 MPa", ["structure.youngs_modulus=12e6"]),
+    ("ν = 0", ["structure.poisson_ratio=0.0"]),
+    ("ν = 0.49", ["structure.poisson_ratio=0.49"]),
+    ("ζ = 0", ["structure.damping_ratio=0.0"]),
+    ("ζ = 5 %", ["structure.damping_ratio=0.05"]),
+    ("softest, least damped: E = 10 MPa, ν = 0, ζ = 0",
+     ["structure.poisson_ratio=0.0", "structure.damping_ratio=0.0"]),
+    ("stiffest, most damped: E = 12 MPa, ν = 0.49, ζ = 5 %",
+     ["structure.youngs_modulus=12e6", "structure.poisson_ratio=0.49", "structure.damping_ratio=0.05"]),
+]
+
+
+def input_band(ctx: Context) -> list[str]:
+    """The Antoci gate over the inputs the sources leave open, default model, --band-spacing."""
+    sp = ctx.mm_list(ctx.args.band_spacing)
+    ctx.log("[convergence: input band]")
+    md = [f"### The Antoci gate's input band ({sp[0] * 1e3:g} mm, default model)", "",
+          "The experiment gives E ≈ 10 MPa (other sources 12 MPa), no Poisson ratio (plane strain makes the bending "
+          "stiffness E/(1−ν²)) and no damping; each is varied over what the sources allow, one at a time, and at the "
+          "two corners of bending stiffness and damping. A measured band: no value is adopted because it matches.", ""]
+    md += table_head("variant", "status", "tip x at 0.16 s [mm]", "tip x at 0.30 s [mm]", "peak [mm]",
+                     "RMS x vs experiment [mm]", "RMS y [mm]")
+    specs = []
+    for i, (label, extra) in enumerate(BAND):
+        s = _family(ctx, "antoci_gate", sp, _schemes(ctx)[0], extra)[0]
+        if extra:
+            s.label += f"_band{i}"
+        specs.append(s)
+    curves = []
+    for (label, _), (spec, s, pr) in zip(BAND, ctx.run_all(specs)):
+        if pr is None:
+            md.append(f"| {label} | {s.get('status')} | | | | | |")
+            continue
+        e = ref.antoci_errors(pr["time"], pr["tip_x"], pr["tip_y"])
+        md.append(f"| {label} | {s.get('status')} | {mm(float(np.interp(0.16, pr['time'], pr['tip_x'])))} | "
+                  f"{mm(float(np.interp(0.30, pr['time'], pr['tip_x'])))} | {mm(float(np.max(pr['tip_x'])))} | "
+                  f"{mm(e['x']['rms'])} | {mm(e['y']['rms'])} |")
+        curves.append((label, pr))
+    if len(curves) >= 2:
+        ex = ref.antoci_experiment("x")
+        grid = ex.t[ex.t <= ref.ANTOCI_T_MAX]
+        U = np.array([np.interp(grid, pr["time"], pr["tip_x"]) for _, pr in curves])
+        lo, hi = U.min(axis=0), U.max(axis=0)
+        u_ex = np.interp(grid, ex.t, ex.u)
+        inside = (u_ex >= lo) & (u_ex <= hi)
+        above = u_ex > hi
+        md += ["", f"The experiment lies inside the band at {inside.sum()} of {grid.size} measured times "
+               f"(t ≤ 0.36 s), above it at {above.sum()}, below it at {(~inside & ~above).sum()}; the band is "
+               f"{mm(float(np.mean(hi - lo)))} mm wide on average, the experiment's mean distance above the band's upper "
+               f"edge where it lies above: {mm(float(np.mean((u_ex - hi)[above])) if above.any() else math.nan)} mm.", ""]
+        plt = plots.pyplot()
+        fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+        t = curves[0][1]["time"]
+        Ua = np.array([np.interp(t, pr["time"], pr["tip_x"]) for _, pr in curves])
+        ax.fill_between(t, Ua.min(axis=0) * 1e3, Ua.max(axis=0) * 1e3, color="C0", alpha=0.3, label="input band")
+        ax.plot(t, Ua[0] * 1e3, "C0-", lw=1.5, label=curves[0][0])
+        ax.plot(ex.t, ex.u * 1e3, "ko", mfc="none", label=ex.label)
+        ax.set_xlim(0, 0.4)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("tip x [mm]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        md += [f"![input band]({plots.save(fig, ctx.out, 'antoci_input_band')})", ""]
+    return md
+
+
+# ------------------------------------------------------------------ the flow at the tip
+TIP = [
+    ("free slip at the structure (the paper)", []),
+    ("tangential contact force, coupling.friction = 0.5", ["coupling.friction=0.5"]),
+]
+
+
+def tip_flow(ctx: Context) -> list[str]:
+    """Free slip against a tangential force at the structure, at the study spacing and the
+    band spacing, default model: what each does to the tip and to the load's lever arm."""
+    md = ["### The flow at the gate's tip: free slip against a tangential contact force", "",
+          "The default model's fluid is nearly inviscid (water's ν = 1e-6 m²/s, Reynolds number ~1e5 on the gate) "
+          "and slips along the structure. A friction force at the contacts (`coupling.friction`, Coulomb-like, "
+          "μ λ against the slip) is a stand-in for a no-slip wall; it is reported, not adopted: no measurement "
+          "of the rubber-water contact gives μ.", ""]
+    md += table_head("spacing", "variant", "status", "tip x at 0.16 s [mm]", "tip x at 0.30 s [mm]",
+                     "RMS x vs experiment [mm]", "lever arm M/F over 0.16-0.30 s [mm]")
+    for sp in sorted({float(ctx.args.study_spacing) * 1e-3, float(ctx.args.band_spacing) * 1e-3}, reverse=True):
+        specs = []
+        for i, (label, extra) in enumerate(TIP):
+            s = _family(ctx, "antoci_gate", [sp], _schemes(ctx)[0], extra)[0]
+            if extra:
+                s.label += f"_tip{i}"
+            specs.append(s)
+        for (label, _), (spec, s, pr) in zip(TIP, ctx.run_all(specs)):
+            if pr is None:
+                md.append(f"| {sp * 1e3:g} mm | {label} | {s.get('status')} | | | | |")
+                continue
+            t = pr["time"]
+            w = (t > 0.16) & (t <= 0.30)
+            arm = float(pr["load_moment"][w].mean() / pr["load_x"][w].mean()) if w.any() else math.nan
+            e = ref.antoci_errors(t, pr["tip_x"], pr["tip_y"])
+            md.append(f"| {sp * 1e3:g} mm | {label} | {s.get('status')} | {mm(float(np.interp(0.16, t, pr['tip_x'])))} | "
+                      f"{mm(float(np.interp(0.30, t, pr['tip_x'])))} | {mm(e['x']['rms'])} | {mm(arm)} |")
+    return md + [""]
+
+
+# ------------------------------------------------------------------ pressure noise
+def _running_mean(y: np.ndarray, k: int) -> np.ndarray:
+    return np.convolve(y, np.ones(k) / k, mode="same")
+
+
+def pressure_noise(ctx: Context) -> list[str]:
+    """The hydrostatic tank's probes (std over the last half / rho g H) and the load on the
+    Antoci gate (std of load_x about its 5 ms running mean over 0.05-0.40 s), each model."""
+    md = ["### Pressure noise", ""]
+    md += table_head("fluid.scheme", "tank p_bottom: mean / ρg(H − dx/2)", "tank p_bottom: std / ρgH",
+                     "tank p_mid: std / ρgH", "gate load_x: std about the 5 ms mean / mean (0.05-0.40 s)")
+    H, rho, g = 0.1, 1000.0, 9.81                     # cases/hydrostatic_tank.toml
+    gate_sp = ctx.mm_list(ctx.args.band_spacing)
+    loads = []
+    for scheme in _schemes(ctx):
+        tank = _family(ctx, "hydrostatic_tank", [0.0025], scheme)[0]
+        s, pr = next((s, pr) for _, s, pr in ctx.run_all([tank]))
+        cells = ["—"] * 3
+        if pr is not None:
+            half = pr["time"] > 0.5 * pr["time"][-1]
+            cells = [f"{pr['p_bottom'][half].mean() / (rho * g * (H - 0.00125)):.4f}",
+                     f"{pr['p_bottom'][half].std() / (rho * g * H):.2e}", f"{pr['p_mid'][half].std() / (rho * g * H):.2e}"]
+        gspec = _family(ctx, "antoci_gate", gate_sp, scheme)[0]
+        _, gs, gp = next(iter(ctx.run_all([gspec])))
+        noise = "—"
+        if gp is not None and "load_x" in gp:
+            t, F = gp["time"], gp["load_x"]
+            k = max(1, int(round(0.005 / (t[1] - t[0]))))
+            w = (t > 0.05) & (t <= 0.40)
+            noise = f"{np.std((F - _running_mean(F, k))[w]) / np.mean(F[w]):.3f}"
+            loads.append((scheme, gp))
+        md.append(f"| {scheme} | " + " | ".join(cells) + f" | {noise} |")
+    if loads:
+        plt = plots.pyplot()
+        fig, ax = plt.subplots(figsize=(8, 4), dpi=110)
+        for scheme, gp in loads:
+            ax.plot(gp["time"], gp["load_x"], lw=0.8, label=f"load_x, {scheme} ({gate_sp[0] * 1e3:g} mm)")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("horizontal force on the gate [N/m] (1 ms means)")
+        ax.set_xlim(0, 0.4)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        md += ["", f"![load on the gate]({plots.save(fig, ctx.out, 'gate_load_noise')})", ""]
+    return md + [""]
+
+
+SECTIONS = [gate, obstacle, dam_break, work_precision, input_band, tip_flow, pressure_noise]

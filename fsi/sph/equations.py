@@ -87,16 +87,17 @@ def continuity_term(m, vr, f):
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
-def density_diffusion_term(vol_j, rho_i, rho_j, s_i, s_j, g_x, f, r2_ratio):
+def density_diffusion_term(vol_j, rho_i, rho_j, s_i, s_j, g_x, f):
     """Pair term of the density diffusion (delta-SPH) added to the continuity equation:
 
         drho_i/dt += delta h c0 sum_j V_j psi_ij . grad_i W_ij,
-        psi_ij = 2 [(rho_i - rho_j) - (rho_i - rho_j)^H] x_ij / (r_ij^2 + eta^2),
+        psi_ij = 2 [(rho_i - rho_j) - (rho_i - rho_j)^H] x_ij / r_ij^2,
 
-    so  psi_ij . grad_i W_ij = 2 [(rho_i - rho_j) - (rho_i - rho_j)^H] F r^2 / (r^2 + eta^2).
-    Returned: V_j [(rho_i - rho_j) - (rho_i - rho_j)^H] F r^2/(r^2 + eta^2); the caller sums it
-    and multiplies by 2 delta h c0.  With F < 0 it moves density from the denser particle to
-    the lighter one (a discrete delta h c0 lap(rho), Molteni & Colagrossi 2009).
+    so  psi_ij . grad_i W_ij = 2 [(rho_i - rho_j) - (rho_i - rho_j)^H] F  (grad_i W_ij = F x_ij:
+    finite at r = 0, where the bracket of the self pair is zero, so no regularisation eta is
+    needed).  Returned: V_j [(rho_i - rho_j) - (rho_i - rho_j)^H] F; the caller multiplies by
+    2 delta h c0 and sums.  With F < 0 it moves density from the denser particle to the lighter
+    one (a discrete delta h c0 lap(rho), Molteni & Colagrossi 2009).
 
     (rho_i - rho_j)^H is the hydrostatic part of the difference, which the term must leave
     alone (Fourtakas, Dominguez, Vacondio & Rogers 2019, Comput. Fluids 190, 346-361: the
@@ -105,36 +106,37 @@ def density_diffusion_term(vol_j, rho_i, rho_j, s_i, s_j, g_x, f, r2_ratio):
 
         (rho_i - rho_j)^H = (s_i + s_j)/2 g . x_ij,   s = rho / c^2,
 
-    given as s_i, s_j and g_x = g . x_ij (g = 0: the form of Molteni & Colagrossi 2009, CPC 180,
-    861, which diffuses a fluid at rest wherever the kernel is cut: free surface, walls, the
-    structure).  Fourtakas et al. write rho0 [(1 + rho0 g z_ij / B)^(1/gamma) - 1], exact to
-    first order in rho0 |g| z / B only (s = rho0 / c0^2): in a 0.1 m tank at rest at
+    given as s_i, s_j and g_x = g . x_ij / 2 (g = 0: the form of Molteni & Colagrossi 2009, CPC
+    180, 861, which diffuses a fluid at rest wherever the kernel is cut: free surface, walls,
+    the structure).  Fourtakas et al. write rho0 [(1 + rho0 g z_ij / B)^(1/gamma) - 1], exact
+    to first order in rho0 |g| z / B only (s = rho0 / c0^2): in a 0.1 m tank at rest at
     c0 = 20 m/s (rho = 1.0024 rho0 at the floor, where s is 1.2 % below rho0 / c0^2) that
     leaves 0.81 kg/m^3/s on the bottom row, against 0.13 with the local s (the rest comes from
-    the initial state, P = rho0 g (H - y), whose gradient is rho0 g rather than rho g).  The renormalised-gradient form of Antuono et al. (2010, CPC
-    181, 532; 2012, CPC 183, 2570) is not offered: it needs a second pass over the pairs and
-    the gradients of the halo.
+    the initial state, P = rho0 g (H - y), whose gradient is rho0 g rather than rho g).  The
+    renormalised-gradient form of Antuono et al. (2010, CPC 181, 532; 2012, CPC 183, 2570) is
+    not offered: it needs a second pass over the pairs and the gradients of the halo.
 
     Antisymmetric in i, j (with V_i V_j as weights): sum_i V_i D_i = 0, so the term conserves
     the fluid's mass sum_i V_i rho_i exactly.  vol_j is V_j for fluid sources and 0 for wall
-    mirror images: no diffusive flux through a wall (a zero-flux condition; a mirror image
-    carries its original's density at the mirrored depth, which is not hydrostatic)."""
-    return vol_j * ((rho_i - rho_j) - 0.5 * (s_i + s_j) * g_x) * f * r2_ratio
+    mirror images: no diffusive flux through a wall (a zero-flux condition; with
+    ``fluid.wall_pressure = "mirror"`` an image carries its original's density at the mirrored
+    depth, which is not hydrostatic)."""
+    return vol_j * ((rho_i - rho_j) - (s_i + s_j) * g_x) * f
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
-def laminar_viscosity_term(m, rhobar_inv, f, r2_ratio):
+def laminar_viscosity_term(m, rhobar_inv, f):
     """Pair factor of a laminar (physical) viscosity nu [m^2/s] in the momentum equation,
     Lo & Shao (2002, Appl. Ocean Res. 24, 275) / Morris, Fox & Zhu (1997, JCP 136, 214):
 
-        dv_i/dt += sum_j m_j 4 nu / (rho_i + rho_j) x_ij . grad_i W_ij / (r_ij^2 + eta^2) v_ij
-                 = sum_j 2 nu m_j (2 / (rho_i + rho_j)) F r^2 / (r^2 + eta^2) v_ij.
+        dv_i/dt += sum_j m_j 4 nu / (rho_i + rho_j) x_ij . grad_i W_ij / r_ij^2 v_ij
+                 = sum_j 2 nu m_j (2 / (rho_i + rho_j)) F v_ij
 
-    Returned: m_j (2/(rho_i + rho_j)) F r^2/(r^2 + eta^2); the caller multiplies by v_ij,
-    sums, and multiplies by 2 nu.  Symmetric in i, j: momentum is conserved pair by pair.
-    Acts on every pair (also the wall images, whose tangential velocity is the original's:
-    the walls stay free-slip)."""
-    return m * rhobar_inv * f * r2_ratio
+    (the usual eta^2 in the denominator is not needed: x_ij . grad_i W_ij / r^2 = F is finite,
+    and v_ii = 0).  Returned: m_j (2/(rho_i + rho_j)) F; the caller multiplies by 2 nu and by
+    v_ij.  Symmetric in i, j: momentum is conserved pair by pair.  Acts on every pair (also the
+    wall images, whose tangential velocity is the original's: the walls stay free-slip)."""
+    return m * rhobar_inv * f
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)

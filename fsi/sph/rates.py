@@ -28,20 +28,23 @@ PAD = 16         # vector width x unroll of the pair loop (8 doubles x 2 on AVX-
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
-def _row_sums(sx, sy, svx, svy, srho, spr, sc, svol, ss, j0, j1, xi, yi, vxi, vyi, rhoi, pri, ci,
-              si, invh, ad, ad_h2, h, eta2, alpha, beta, m, kdiff, gdx, gdy, nu2):
+def _row_sums(buf, j0, j1, xi, yi, vxi, vyi, rhoi, pri, ci, si, invh, ad, ad_h2, h, eta2, alpha,
+              beta, m, kdiff, gdx, gdy, nu2):
     """Sums of Eq. 5-10, the density diffusion and the laminar viscosity over the contiguous
     source range [j0, j1) for one particle (a separate function so that LLVM sees a plain
-    reduction loop and vectorises it).  kdiff = 2 delta h c0, (gdx, gdy) the gravity of the
+    reduction loop and vectorises it).  kdiff = 2 delta h c0, (gdx, gdy) = g/2 for the
     diffusion's hydrostatic part (0 for the Molteni-Colagrossi form), nu2 = 2 nu; svol = V_j of
-    fluid sources, 0 of mirror images; ss = rho/c^2.  The two terms are summed apart and added at the end: with kdiff = nu2 = 0
-    the rates are bitwise those of Eq. 5-10 alone."""
+    fluid sources, 0 of mirror images; ss = rho/c^2 (the rows of buf: x, y, vx, vy, rho, P/rho^2,
+    c, V, rho/c^2; one argument rather than nine: each array argument costs the call).  A term
+    that is off is passed as None:
+    numba compiles a loop without it (the paper's Eq. 5-10 alone run the same loop as before
+    the terms existed), since the extra loads and sums cost registers even when multiplied by 0."""
     a_x = 0.0; a_y = 0.0; d_r = 0.0; s_x = 0.0; s_y = 0.0
-    d_d = 0.0; l_x = 0.0; l_y = 0.0
     # views starting at j0: the loop index is then provably >= 0, so numba emits no
     # negative-index wraparound and LLVM sees unit-stride loads
-    px = sx[j0:j1]; py = sy[j0:j1]; pvx = svx[j0:j1]; pvy = svy[j0:j1]
-    prho = srho[j0:j1]; ppr = spr[j0:j1]; pc = sc[j0:j1]; pvol = svol[j0:j1]; ps = ss[j0:j1]
+    px = buf[0, j0:j1]; py = buf[1, j0:j1]; pvx = buf[2, j0:j1]; pvy = buf[3, j0:j1]
+    prho = buf[4, j0:j1]; ppr = buf[5, j0:j1]; pc = buf[6, j0:j1]; pvol = buf[7, j0:j1]
+    ps = buf[8, j0:j1]
     for j in range(j1 - j0):
         dx = xi - px[j]
         dy = yi - py[j]
@@ -63,27 +66,31 @@ def _row_sums(sx, sy, svx, svy, srho, spr, sc, svol, ss, j0, j1, xi, yi, vxi, vy
         wq = w_of_q(q, ad)
         pi = artificial_viscosity_inv(vr, inv_dmu, 0.5 * (ci + pc[j]), rb_inv, h, alpha, beta)
         cm = momentum_term(m, pri, ppr[j], pi, f)
-        a_x += cm * dx
-        a_y += cm * dy
-        d_r += continuity_term(m, vr, f)
+        if nu2 is None:
+            a_x += cm * dx
+            a_y += cm * dy
+        else:
+            lv = nu2 * laminar_viscosity_term(m, rb_inv, f)
+            a_x += cm * dx + lv * dvx
+            a_y += cm * dy + lv * dvy
+        if kdiff is None:
+            d_r += continuity_term(m, vr, f)
+        else:
+            d_r += continuity_term(m, vr, f) + kdiff * density_diffusion_term(
+                pvol[j], rhoi, prho[j], si, ps[j], gdx * dx + gdy * dy, f)
         wx = xsph_weight(m, rb_inv, wq)
         s_x -= wx * dvx
         s_y -= wx * dvy
-        r2r = r2 * inv_dmu
-        d_d += density_diffusion_term(pvol[j], rhoi, prho[j], si, ps[j], gdx * dx + gdy * dy, f,
-                                      r2r)
-        lv = laminar_viscosity_term(m, rb_inv, f, r2r)
-        l_x += lv * dvx
-        l_y += lv * dvy
-    return a_x + nu2 * l_x, a_y + nu2 * l_y, d_r + kdiff * d_d, s_x, s_y
+    return a_x, a_y, d_r, s_x, s_y
 
 
 @njit(inline="always", fastmath=True, error_model="numpy", cache=True)
-def _eos(r, rho0, b, c0, gamma):
-    """P/rho^2 (Eq. 11), c and rho/c^2 (the density diffusion's hydrostatic slope) of a source
-    of density r."""
+def _eos(r, rho0, b, c0, gamma, kdiff):
+    """P/rho^2 (Eq. 11), c and, with density diffusion (kdiff not None), rho/c^2 (its
+    hydrostatic slope) of a source of density r."""
     c = sound_speed(r, rho0, c0, gamma)
-    return tait_pressure(r, rho0, b, gamma) / (r * r), c, r / (c * c)
+    s = 0.0 if kdiff is None else r / (c * c)
+    return tait_pressure(r, rho0, b, gamma) / (r * r), c, s
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
@@ -91,8 +98,8 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy,
               h, m, alpha, beta, kdiff, gdx, gdy, nu2, rho0, b, c0, gamma, kick, dt, gx, gy, vh,
               rhoh, v, a, rho, drho, p, xs, p_last, rho_last, nthreads, ctr):
     """The pair loop: rates of the owned particles (Eq. 5-10, density diffusion, laminar
-    viscosity: :func:`_row_sums`) and the final kick.  Sources [0, nb) are fluid (owned, halo),
-    [nb, ...) wall mirror images.
+    viscosity: :func:`_row_sums`; kdiff, nu2 None when off) and the final kick.  Sources
+    [0, nb) are fluid (owned, halo), [nb, ...) wall mirror images.
 
     Cells are csx = h wide and csy = 2h high.  For each cell row (one thread per row) the
     sources of the rows around it are copied once into packed buffers *column by column*, so
@@ -129,6 +136,7 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy,
     for t in prange(nthreads):
         bx = buf[t, 0]; by = buf[t, 1]; bvx = buf[t, 2]; bvy = buf[t, 3]
         brho = buf[t, 4]; bpr = buf[t, 5]; bc = buf[t, 6]; bvol = buf[t, 7]; bs = buf[t, 8]
+        bt = buf[t]
         col = cols[t]
         while True:
             cy = fetch_add(ctr, 0, 1)
@@ -153,8 +161,9 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy,
                         bx[L] = sx[j]; by[L] = sy[j]; bvx[L] = svx[j]; bvy[L] = svy[j]
                         rj = srho[j]
                         brho[L] = rj
-                        bpr[L], bc[L], bs[L] = _eos(rj, rho0, b, c0, gamma)
-                        bvol[L] = m / rj if j < nb else 0.0
+                        bpr[L], bc[L], bs[L] = _eos(rj, rho0, b, c0, gamma, kdiff)
+                        if kdiff is not None:
+                            bvol[L] = m / rj if j < nb else 0.0
                         L += 1
             col[ncx] = L
             for j in range(L, L + PAD):
@@ -170,9 +179,8 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy,
                     if i >= nreal:
                         continue
                     ri = srho[i]
-                    pri, ci, si = _eos(ri, rho0, b, c0, gamma)
-                    a_x, a_y, d_r, s_x, s_y = _row_sums(bx, by, bvx, bvy, brho, bpr, bc, bvol, bs,
-                                                        lo, hi, sx[i], sy[i], svx[i], svy[i], ri,
+                    pri, ci, si = _eos(ri, rho0, b, c0, gamma, kdiff)
+                    a_x, a_y, d_r, s_x, s_y = _row_sums(bt, lo, hi, sx[i], sy[i], svx[i], svy[i], ri,
                                                         pri, ci, si, invh, ad, ad_h2, h, eta2,
                                                         alpha, beta, m, kdiff, gdx, gdy, nu2)
                     if kick:
@@ -210,7 +218,7 @@ def sorted_sources(sx, sy, svx, svy, srho, order, nreal, nb, rho0, b, c0, gamma)
     for k in range(n):
         j = order[k]
         ox[k] = sx[j]; oy[k] = sy[j]; ovx[k] = svx[j]; ovy[k] = svy[j]; orho[k] = srho[j]
-        opr[k], oc[k], _ = _eos(srho[j], rho0, b, c0, gamma)
+        opr[k], oc[k], _ = _eos(srho[j], rho0, b, c0, gamma, None)
         orig[k] = j if j < nreal else (-1 if j < nb else -2)
         pos[j] = k
     return ox, oy, ovx, ovy, orho, opr, oc, orig, pos

@@ -94,11 +94,11 @@ class FluidSolver:
         self.diffusion_form = getattr(fluid, "diffusion_form", "fourtakas")
         self.g = np.array([float(gravity[0]), float(gravity[1])])
         # the pair loop's coefficients of the density diffusion and the laminar viscosity
-        # (fsi.sph.equations): 2 delta h c0, the gravity of the Fourtakas form's hydrostatic
-        # part (zero for Molteni-Colagrossi), 2 nu
-        self.kdiff = 2.0 * self.delta * self.h * self.c0
-        self.gdiff = self.g.copy() if self.diffusion_form == "fourtakas" else np.zeros(2)
-        self.nu2 = 2.0 * self.nu
+        # (fsi.sph.equations): 2 delta h c0, g/2 for the Fourtakas form's hydrostatic part
+        # (zero for Molteni-Colagrossi), 2 nu; None when the term is off (rates._row_sums)
+        self.kdiff = 2.0 * self.delta * self.h * self.c0 if self.delta > 0 else None
+        self.gdiff = 0.5 * self.g if self.diffusion_form == "fourtakas" else np.zeros(2)
+        self.nu2 = 2.0 * self.nu if self.nu > 0 else None
         self.hydrostatic_walls = getattr(fluid, "wall_pressure", "mirror") == "hydrostatic"
         self.seg, self.adj = wallmod.segments(walls)
         self.csx, self.csy = self.h, 2.0 * self.h      # pair-loop cells (rates.pair_rows)

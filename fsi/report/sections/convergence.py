@@ -51,11 +51,16 @@ def _schemes(ctx: Context) -> list[str]:
     return ctx.args.schemes.split(",")
 
 
+# SPH-only cases run on one rank: they are small, and two ranks that wait for each other at every
+# halo exchange lose more than they gain on a loaded machine
+ONE_RANK = ("dam_break", "hydrostatic_tank")
+
+
 def _family(ctx: Context, case: str, spacings, scheme: str, extra=()) -> list:
     """The runs of ``case`` at ``spacings`` with fluid model ``scheme``."""
     default = _schemes(ctx)[0]
     ov = list(FRAMES.get(case, [])) + list(extra) + ([] if scheme == default else [f"fluid.scheme={scheme}"])
-    specs = ctx.specs(case, spacings, extra=ov)
+    specs = ctx.specs(case, spacings, ranks=1 if case in ONE_RANK else None, extra=ov)
     if scheme != default:
         for s in specs:
             s.label += f"_{scheme}"

@@ -26,11 +26,12 @@ import warnings
 import numpy as np
 
 from fsi.case import Case
-from fsi.energy import EnergyLog
+from fsi.energy import ContactWork, EnergyLog
 from fsi.errors import CaseError, RunFailure
 from fsi.output import checkpoint
 from fsi.output.probes import ProbeWriter
-from fsi.output.summary import Progress, write_summary
+from fsi.output.console import Progress
+from fsi.output.summary import write_summary
 from fsi.timing import Timers
 
 
@@ -50,8 +51,8 @@ def _structure_comm(case: Case, comm):
     structure on its own (COMM_SELF) and solves the coupled system redundantly, with the
     contacts of all ranks gathered: the serial Woodbury path of fsi.coupling.system on every
     rank, bitwise the same on each, and no communication in the Newton loop.  2D structures
-    are small (the Antoci gate: 1098 DOFs), where a distributed solve is mostly messages
-    (measured at 1 mm, 2 ranks: coupling 7.3 ms per step distributed).  "distributed", and
+    are small (the Antoci gate: 1098 DOFs), where a distributed solve is mostly messages (the
+    README's Choices, "Eq. 14 solve").  "distributed", and
     every structure-only run, spreads the structure over the ranks (dolfinx's partition)."""
     from mpi4py import MPI
     if (comm.Get_size() > 1 and case.fluid is not None and case.coupling is not None
@@ -103,6 +104,7 @@ class Simulation:
         self.newton_capped = 0
         self.stop_requested = False
         self.energy = EnergyLog()
+        self.contact_work = ContactWork(case.fluid, case.gravity) if self.coupler is not None else None
         self.speed_bound = case.run.max_speed or (case.fluid.sound_speed if case.fluid else math.inf)
 
     # ------------------------------------------------------------------ set-up
@@ -168,7 +170,9 @@ class Simulation:
             with self.timers("sph"):
                 self.fluid.step(dt)                           # 1. SPH step
         if self.coupler is not None:
+            self.contact_work.before(self.fluid)
             stats = self.coupler.step(dt, t_new)              # 2.-4. detect, coupled solve, update
+            self.contact_work.after(self.fluid)
             self.contact_penetration = max(self.contact_penetration, stats.get("max_penetration", 0.0))
             with self.timers("penetration"):
                 depth, inside = self.boundary.measure(self.fluid.x, self.comm)
@@ -241,7 +245,7 @@ class Simulation:
         if self.fluid is not None:
             self.fluid.write_frame(self.t, fdir)
         if self.structure is not None and (self.rank == 0 or not self.replicated):
-            self.structure.write_frame(self.t, fdir)
+            self.structure.write_frame(self.t, fdir, self.n_frame)
         try:
             from fsi.output.plots import snapshot_png
             snapshot_png(self, os.path.join(fdir, f"frame_{self.n_frame:05d}.png"))
@@ -290,6 +294,8 @@ class Simulation:
             s["rayleigh"] = list(self.structure.rayleigh)
         if self.coupler is not None:
             s["layer_depth"] = getattr(self.coupler, "layer_depth", None)
+            # steps whose active set was still changing at coupling.max_active_set_iter passes
+            s["active_set_unconverged_steps"] = int(self.coupler.stats.get("active_set_unconverged", 0))
             s["contacts_mean"] = self.coupler.stats.get("contacts_mean", None)
         s["energy"] = self.energy.summary()
         if error:
@@ -304,6 +310,7 @@ class Simulation:
                 "max_penetration": self.max_penetration, "momentum_imbalance": self.momentum_imbalance,
                 "contact_penetration": self.contact_penetration,
                 "penetrating_particles": self.penetrating_particles,
+                "contact_work_fluid": self.contact_work.fluid if self.contact_work else 0.0,
                 "newton_total": self.newton_total, "newton_capped": self.newton_capped, "ranks": self.size,
                 "phases_seconds": dict(self.timers.seconds)}
         parts = {}
@@ -326,6 +333,8 @@ class Simulation:
         self.max_penetration, self.momentum_imbalance = meta["max_penetration"], meta["momentum_imbalance"]
         self.contact_penetration = meta.get("contact_penetration", 0.0)
         self.penetrating_particles = meta.get("penetrating_particles", 0)
+        if self.contact_work is not None:
+            self.contact_work.fluid = meta.get("contact_work_fluid", 0.0)
         self.newton_total = meta["newton_total"]
         self.newton_capped = meta.get("newton_capped", 0)
         self.timers.seconds.update(meta.get("phases_seconds", {}))

@@ -85,6 +85,61 @@ def test_bins_numba_equal_numpy():
         np.testing.assert_array_equal(a.bin_items, b.bin_items)
 
 
+def test_relative_mismatch():
+    """|ΔP_f + I_s| / max(|ΔP_f|, |I_s|, floor): 0.1 for a 10 % mismatch, 0 when balanced or
+    when nothing was exchanged, the floor taking over for round-off-sized exchanges."""
+    from fsi.coupling.update import relative_mismatch
+    assert math.isclose(relative_mismatch(np.array([1.0, 0.0]), np.array([-0.9, 0.0])), 0.1, rel_tol=1e-12)
+    assert relative_mismatch(np.array([0.3, -0.4]), np.array([-0.3, 0.4])) == 0.0
+    assert relative_mismatch(np.zeros(2), np.zeros(2)) == 0.0
+    assert math.isclose(relative_mismatch(np.array([1e-3, 0.0]), np.array([-0.9e-3, 0.0])), 0.1, rel_tol=1e-12)
+    assert math.isclose(relative_mismatch(np.array([1e-20, 0.0]), np.zeros(2), floor=1e-16), 1e-4, rel_tol=1e-12)
+
+
+def test_relocate_moves_exactly_the_relocated_particles():
+    """update.relocate on three particles, relocations in every direction (both components
+    negative included) and one zero: x += Δu, v += 2Δu/Δt, Eq. 22 on p and ρ with the exact
+    gradients, the others untouched; the stored acceleration is left alone by default; it
+    returns the momentum gained Σ m Δv (2 components), zeros(2) when nothing moves."""
+    from fsi.coupling.update import relocate
+    x = np.array([[0.01, 0.02], [0.03, 0.04], [0.05, 0.06], [0.07, 0.08]])
+    F = FakeFluid(COMM, x, np.zeros((4, 2)), M_P, grad_p=(3.0, -9810.0), grad_rho=(0.5, -1.0))
+    p0, rho0, a0 = F.p.copy(), F.rho.copy(), F.a.copy()
+    idx = np.array([0, 1, 2])
+    dup = np.array([[-1e-5, -2e-5], [0.0, 0.0], [3e-5, -1e-5]])
+    got = relocate(F, idx, dup, DT)
+    moved = [0, 2]
+    np.testing.assert_array_equal(F.x[moved], x[moved] + dup[[0, 2]])
+    np.testing.assert_array_equal(F.x[[1, 3]], x[[1, 3]])
+    np.testing.assert_allclose(F.v[moved], 2 * dup[[0, 2]] / DT, rtol=1e-15)
+    np.testing.assert_array_equal(F.v[[1, 3]], 0.0)
+    np.testing.assert_allclose(F.p[moved], p0[moved] + dup[[0, 2]] @ [3.0, -9810.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(F.rho[moved], rho0[moved] + dup[[0, 2]] @ [0.5, -1.0], rtol=0, atol=1e-13)
+    assert F.p[1] == p0[1] and F.rho[1] == rho0[1]
+    np.testing.assert_array_equal(F.a, a0)
+    assert got.shape == (2,)
+    np.testing.assert_allclose(got, M_P * 2 * dup[[0, 2]].sum(axis=0) / DT, rtol=1e-14)
+    none = relocate(F, np.array([1]), np.zeros((1, 2)), DT)
+    assert none.shape == (2,) and np.all(none == 0.0)
+    assert relocate(F, np.zeros(0, np.int64), np.zeros((0, 2)), DT).shape == (2,)
+
+
+def test_contact_acceleration_when_asked():
+    """set_acceleration: the relocated particles' stored acceleration gains the contact's
+    2 Δu/Δt² (A16; off by default), to round-off; the others' is untouched."""
+    S = rigid_plate(COMM, mass=0.05)
+    x = particle_block(0.03, 0.05, 0.0002, 0.003, DX)
+    F = FakeFluid(COMM, x, np.tile([0.3, -1.0], (len(x), 1)), M_P)
+    F.a[:] = [0.5, -2.0]
+    C = Coupler(Cfg(layer_depth=5e-4), S, F, COMM, DT, set_acceleration=True)
+    for i in range(30):
+        F.step(DT)
+        x0, a0 = F.x.copy(), F.a.copy()
+        C.step(DT, (i + 1) * DT)
+        np.testing.assert_allclose(F.a - a0, 2.0 * (F.x - x0) / DT ** 2, rtol=1e-9, atol=1e-9)
+    assert np.any(F.a != [0.5, -2.0]) and np.any(np.all(F.a == [0.5, -2.0], axis=1))
+
+
 def test_relocation_limits():
     d = 1e-3
     small = np.array([1e-9, 1e-7, 1e-5]) * d
@@ -98,12 +153,30 @@ def test_relocation_limits():
     assert ssosd.relocation(np.array([-1e-3]), d)[0] == 0.0
 
 
+def test_relocation_to_round_off():
+    """Eq. 15 against 40-digit arithmetic (mpmath) for overlaps from 1e-9 |d| to 30 |d|:
+    relative error below 1e-10 (derived: the 4-term series below x = 1e-3 truncates at
+    x³/60 ≤ 1.7e-11; above it x + expm1(−x) loses 2e-16/x to cancellation ≤ 2e-13)."""
+    import mpmath
+    mpmath.mp.dps = 40
+    d = 1e-3
+    xs = np.concatenate((np.logspace(-9, -3.0001, 60), np.logspace(-2.9999, 1.5, 60)))
+    ref = np.array([float(d * (mpmath.mpf(x) + mpmath.expm1(-mpmath.mpf(x)))) for x in xs])
+    got = ssosd.relocation(xs * d, d)
+    np.testing.assert_allclose(got, ref, rtol=1e-10, atol=0)
+
+
 def test_layer_depth_default_and_warning():
     vmax, dt = 2.0, 2e-5
     lo, hi = ssosd.depth_limits(vmax, dt)
     assert math.isclose(lo, 2e-4) and math.isclose(hi, 2e-3)       # METHOD.md: 0.2–2 mm for Antoci
     d = ssosd.default_depth(vmax, dt)
     assert lo < d < hi
+    assert math.isclose(d, math.sqrt(5 * 50) * vmax * dt, rel_tol=1e-15)
+    # Eq. 21 with a shifting-vector scale a_d = 2: every bound / a_d
+    lo2, hi2 = ssosd.depth_limits(vmax, dt, a_d=2.0)
+    assert math.isclose(lo2, lo / 2, rel_tol=1e-15) and math.isclose(hi2, hi / 2, rel_tol=1e-15)
+    assert math.isclose(ssosd.default_depth(vmax, dt, a_d=2.0), d / 2, rel_tol=1e-15)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert ssosd.check_depth(d, vmax, dt)
@@ -138,6 +211,7 @@ def test_block_thrown_at_free_plate_conserves_momentum(method):
         st = C.step(DT, (i + 1) * DT)
         P = F.momentum() + S.momentum()
         worst = max(worst, np.abs(P - P0).max() / np.abs(P0).max())
+        assert st["momentum_imbalance"] < 1e-10, st["momentum_imbalance"]     # every step (NaN fails)
         pen, imb = max(pen, _depth(F, S)), max(imb, st["momentum_imbalance"])
         contacts = max(contacts, st["contacts"])
     assert contacts >= 20                                  # the impact did happen
@@ -159,6 +233,7 @@ def test_newmark_spring_plate_momentum_exchange_and_no_penetration():
     for i in range(200):
         F.step(DT)
         st = C.step(DT, (i + 1) * DT)
+        assert st["momentum_imbalance"] < 1e-10, st["momentum_imbalance"]     # every step (NaN fails)
         pen, imb = max(pen, _depth(F, S)), max(imb, st["momentum_imbalance"])
     assert imb < 1e-10 and pen == 0.0
 
@@ -207,10 +282,12 @@ def test_active_set_releases_pulling_contacts():
     over = 0.1 * d
     target = over - d + d * math.exp(-over / d)
     assert -S.u[1] > target
+    assert st.get("active_set_unconverged", 0) == 0
     # one pass only (no active set): the outer two are held at their target by a pulling
-    # force (λ < 0): they are dragged toward the plate
-    F1, _, _ = run(1)
+    # force (λ < 0): they are dragged toward the plate, and the step counts as unconverged
+    F1, _, st1 = run(1)
     assert np.all(F1.v[[0, 2], 1] < 0)
+    assert st1["active_set_unconverged"] == 1
 
 
 # ---------------------------------------------------------------- Newton, nest vs condensed
@@ -484,6 +561,30 @@ def test_friction_coulomb_impulse_ratio_and_momentum():
     np.testing.assert_allclose(-dP[0], 0.3 * dP[1], rtol=1e-9)
 
 
+def test_friction_cap_never_reverses_the_slip():
+    """μ_f = 2 on particles that slide slowly (0.05 m/s) while they hit a heavy plate at
+    1 m/s (a plate of 1e6 kg: it takes no measurable tangential speed, 1e-9 m/s, so the
+    slip is the particles' own): Coulomb's μ_f λ Δt exceeds the tangential momentum m|v_t|, so the cap
+    μ_eff = m|v_t|/(λΔt) applies: no tangential velocity ever reverses (≥ −1e-12 m/s at every
+    step); at the end each particle is either stopped (|v_t| < 1e-8) or not yet touched
+    (0.05 m/s), at least 20 stopped; momentum conserved to 1e-10."""
+    S = rigid_plate(COMM, mass=1e6)
+    x = particle_block(0.01, 0.04, 0.0002, 0.002, DX)
+    F = FakeFluid(COMM, x, np.tile([0.05, -1.0], (len(x), 1)), M_P)
+    C = Coupler(Cfg(layer_depth=5e-4, friction=2.0), S, F, COMM, DT)
+    P0 = F.momentum() + S.momentum()
+    worst = 0.0
+    for i in range(30):
+        F.step(DT)
+        C.step(DT, (i + 1) * DT)
+        worst = max(worst, np.abs(F.momentum() + S.momentum() - P0).max() / np.abs(P0).max())
+        assert F.v[:, 0].min() >= -1e-12, F.v[:, 0].min()
+    stopped = np.abs(F.v[:, 0]) < 1e-8                  # at the plate's 1.5e-9 m/s
+    untouched = np.abs(F.v[:, 0] - 0.05) < 1e-12        # not yet in contact
+    assert np.all(stopped | untouched) and stopped.sum() >= 20, F.v[:, 0]
+    assert worst < 1e-10
+
+
 # ---------------------------------------------------------------- cost: particles near the structure
 def test_detection_cost_follows_particles_near_structure():
     """Only the particles returned by the cell-list query near the surface are examined:
@@ -499,25 +600,27 @@ def test_detection_cost_follows_particles_near_structure():
 
 # ---------------------------------------------------------------- MPI
 @pytest.mark.mpi
-@pytest.mark.parametrize("method", ["condensed", "nest"])
-def test_two_ranks_match_one_rank(tmp_path, method):
-    """Particles split between 2 ranks by x (both halves touch the membrane): structure
-    displacement and particle positions equal the 1-rank run to 1e-10 relative."""
+@pytest.mark.parametrize("method, ranks", [("condensed", 2), ("nest", 2), ("condensed", 3)])
+def test_ranks_match_one_rank(tmp_path, method, ranks):
+    """Particles split between 2 or 3 ranks into slabs of x (all touch the membrane):
+    structure displacement and particle positions equal the 1-rank run to 1e-10 of the
+    largest structure displacement, velocities to 1e-8 of the largest speed (the contact set
+    is gathered in rank order, so the sums differ by round-off only); momentum balanced."""
     script = os.path.join(os.path.dirname(__file__), "test_coupling_mpi_script.py")
     env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(__file__)))
     out1, out2 = tmp_path / "r1.npz", tmp_path / "r2.npz"
     p = subprocess.run([sys.executable, script, str(out1), method], env=env, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
-    p = subprocess.run(["mpirun", "-n", "2", "--oversubscribe", sys.executable, script, str(out2), method],
+    p = subprocess.run(["mpirun", "-n", str(ranks), "--oversubscribe", sys.executable, script, str(out2), method],
                        env=env, capture_output=True, text=True, timeout=180)
     assert p.returncode == 0, p.stderr
     a, b = np.load(out1), np.load(out2)
     scale = np.abs(a["u"]).max()
     assert a["contacts"] > 10
-    np.testing.assert_allclose(b["u"], a["u"], atol=1e-10 * scale)
-    np.testing.assert_allclose(b["x"], a["x"], atol=1e-10 * scale)
-    np.testing.assert_allclose(b["v"], a["v"], atol=1e-8 * np.abs(a["v"]).max())
-    assert b["imbalance"] < 1e-10 and b["penetration"] == 0.0
+    np.testing.assert_allclose(b["u"], a["u"], rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(b["x"], a["x"], rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(b["v"], a["v"], rtol=0, atol=1e-8 * np.abs(a["v"]).max())
+    assert b["imbalance"] < 1e-10 and b["penetration"] == 0.0 and b["depth"] == 0.0
 
 
 def test_uncoupled_scenes_import_no_coupling():
@@ -543,9 +646,10 @@ def test_open_end_of_wetted_polyline_is_outside():
     seg = np.column_stack((np.arange(8), np.arange(1, 9)))       # upward: normal (dy, −dx)/l = +x
     w = wetted(Surface(pts, pts, seg, np.zeros((9, 2), np.int64)))
     assert w.open_end[0] and w.open_end[8] and not w.open_end[1:8].any()
-    x = np.array([[0.0045, 0.0805], [0.0045, 0.05], [0.0055, 0.05]])
-    c = detect(x, np.arange(3), w, build_bins(w, 2e-3), depth=2e-3)
+    x = np.array([[0.0045, 0.0805], [0.0045, 0.05], [0.0055, 0.05], [0.0045, 0.0755]])
+    c = detect(x, np.arange(4), w, build_bins(w, 2e-3), depth=2e-3)
     phi = dict(zip(c.idx, c.phi))
     assert phi[0] == pytest.approx(np.hypot(5e-4, 5e-4), rel=1e-12)
     assert phi[1] == pytest.approx(-5e-4, rel=1e-12)
     assert phi[2] == pytest.approx(5e-4, rel=1e-12)
+    assert phi[3] == pytest.approx(-5e-4, rel=1e-12)      # inside, in front of the end segment

@@ -35,9 +35,17 @@ def tank(width, height):
 
 # ---------------------------------------------------------------- building blocks
 def test_kernel_normalised_and_gradient_consistent():
-    """Eq. 2: sum_j W_ij dx^2 = 1 and sum_j x_ij . grad W_ij dx^2 = -2 (i.e. -d) on a lattice,
-    within 1 % and 1.5 % at h = 1.3 dx (lattice sums); W vanishes at q = 2 and is continuous at q = 1."""
+    """Eq. 2: the continuous integrals are exact, int W dA = 1 and int x . grad W dA = -2 (= -d,
+    by parts) to 1e-12 (quadrature over q in [0, 1] and [1, 2], the spline's two pieces); on
+    a lattice at h = 1.3 dx, sum_j W_ij dx^2 = 1 within 1e-4 (measured -5.3e-5) and
+    sum_j x_ij . grad W_ij dx^2 = -2 within 0.03 (measured -0.021: lattice sums); W vanishes
+    at q = 2 and is continuous at q = 1 (the step over 2e-9 h is the slope's, 4e-10)."""
+    from scipy.integrate import quad
     h, dx = 1.3, 1.0
+    for f, want in ((lambda r: kernel.w(r, h) * 2 * math.pi * r, 1.0),
+                    (lambda r: -kernel.grad_w(-r, 0.0, h)[0] * r * 2 * math.pi * r, -2.0)):
+        total = quad(f, 0, h, epsabs=1e-14, epsrel=1e-14)[0] + quad(f, h, 2 * h, epsabs=1e-14, epsrel=1e-14)[0]
+        assert abs(total - want) < 1e-12, (total, want)
     g = np.arange(-4, 5) * dx
     X, Y = np.meshgrid(g, g)
     s = sum(kernel.w(math.hypot(x, y), h) for x, y in zip(X.ravel(), Y.ravel())) * dx * dx
@@ -45,7 +53,7 @@ def test_kernel_normalised_and_gradient_consistent():
     for x, y in zip(X.ravel(), Y.ravel()):
         gx, gy = kernel.grad_w(-x, -y, h)      # x_i - x_j with i at the origin
         div += (-x * gx - y * gy) * dx * dx
-    assert abs(s - 1.0) < 0.01, s
+    assert abs(s - 1.0) < 1e-4, s
     assert abs(div + 2.0) < 0.03, div
     assert kernel.w(2.0 * h, h) == 0.0
     assert abs(kernel.w(h * (1 - 1e-9), h) - kernel.w(h * (1 + 1e-9), h)) < 1e-9
@@ -58,20 +66,84 @@ def test_tait_inverse():
     assert np.allclose(tait_pressure_np(rho, 1000.0, 30.0, 7.0), p, rtol=1e-12, atol=1e-8)
 
 
+def test_sound_speed_is_the_tait_slope():
+    """c(rho)^2 = dP/drho of Eq. 11 (central difference over 2e-4 kg/m^3: round-off 3e-11 relative,
+    asserted 1e-9), and the numba Tait law
+    equals the numpy one (1e-12 relative) and its inverse."""
+    from fsi.sph.equations import sound_speed, tait_density, tait_pressure
+    rho0, c0, gamma = 1000.0, 30.0, 7.0
+    b = rho0 * c0 * c0 / gamma
+    for rho in (950.0, 990.0, 1000.0, 1010.0, 1080.0):
+        h = 1e-4
+        slope = (tait_pressure(rho + h, rho0, b, gamma) - tait_pressure(rho - h, rho0, b, gamma)) / (2 * h)
+        assert math.isclose(sound_speed(rho, rho0, c0, gamma) ** 2, slope, rel_tol=1e-9), rho
+        p = tait_pressure(rho, rho0, b, gamma)
+        assert math.isclose(p, float(tait_pressure_np(rho, rho0, c0, gamma)), rel_tol=1e-12, abs_tol=1e-9)
+        assert math.isclose(tait_density(p, rho0, b, gamma), rho, rel_tol=1e-13)
+
+
+def test_continuity_rate_of_a_uniform_expansion():
+    """Eq. 5 on a lattice block (no gravity, no walls) given v = alpha (x - c): at interior
+    particles (more than 2h from the edges) drho/dt = sum_j m_j v_ij . grad_i W_ij = alpha rho0 S,
+    S = sum over the lattice of x_ij . grad W_ij dx^2 (= -2.021 at h = 1.3 dx, the discrete
+    -div), computed here from the kernel; to 1e-9 relative (the rates are evaluated at the
+    predicted v* of a 1e-12 s step: round-off)."""
+    dx, alpha = 0.01, 0.5
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.2, 0.2))]), [], (0.0, 0.0), None, threads=1)
+    F.v[:] = alpha * (F.x - 0.1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        F.step(1e-12)
+    h = 1.3 * dx
+    g = np.arange(-4, 5) * dx
+    S = sum(float(np.dot([-x, -y], kernel.grad_w(-x, -y, h))) * dx * dx for x in g for y in g)
+    inner = np.all(np.abs(F.x - 0.1) < 0.1 - 2.6 * dx, axis=1)
+    assert inner.sum() >= 100 and abs(S + 2.0) < 0.03
+    np.testing.assert_allclose(F.drho[inner], alpha * 1000.0 * S, rtol=1e-9)
+
+
+def test_xsph_sum_of_a_curved_shear_flow():
+    """Eq. 10's sum X_i = sum_j (m_j / rhobar_ij) (v_j - v_i) W_ij (stored without eps) for
+    v = (beta (y - c)^2, 0) on a lattice block at rest density: at interior particles the odd
+    part cancels, X_x = beta sum over the lattice of y^2 W dx^2 (> 0: towards the neighbours'
+    mean velocity), X_y = 0; to 1e-9 relative."""
+    dx, beta = 0.01, 40.0
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.2, 0.2))]), [], (0.0, 0.0), None, threads=1)
+    F.v[:, 0] = beta * (F.x[:, 1] - 0.1) ** 2
+    F.v[:, 1] = 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        F.step(1e-12)
+    g = np.arange(-4, 5) * dx
+    M2 = sum(kernel.w(math.hypot(x, y), 1.3 * dx) * y * y * dx * dx for x in g for y in g)
+    inner = np.all(np.abs(F.x - 0.1) < 0.1 - 2.6 * dx, axis=1)
+    assert inner.sum() >= 100 and M2 > 0
+    np.testing.assert_allclose(F.xs[inner, 0], beta * M2, rtol=1e-9)
+    assert np.all(np.abs(F.xs[inner, 1]) < 1e-12 * beta * M2)
+
+
 def test_initial_state_hydrostatic_and_lattice():
-    """Particles at lower + (i + 1/2) dx; P = rho0 g (H - y) exactly at t = 0; mass rho0 dx^2."""
+    """Particles at lower + (i + 1/2) dx; P = rho0 g (H - y) exactly at t = 0 and after a step
+    of 1e-12 s (the Tait law of the step against the start's inverse); mass rho0 dx^2."""
     dx = 0.01
     F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.1, 0.2))]), tank(0.3, 0.3), (0.0, -G), None, threads=1)
     assert F.n_global == 10 * 20
     assert np.isclose(F.x[:, 0].min(), 0.005) and np.isclose(F.x[:, 1].max(), 0.195)
     assert np.allclose(F.p, 1000.0 * G * (0.2 - F.x[:, 1]), rtol=1e-10)
     assert np.allclose(F.m, 1000.0 * dx * dx)
+    # the step's equation of state (numba) inverts the start's (numpy): at rest the density
+    # does not change over a step of 1e-12 s, so neither does P (round-off, 1e-8 Pa)
+    p0 = F.p.copy()
+    F.step(1e-12)
+    np.testing.assert_allclose(F.p, p0, rtol=0, atol=1e-8)
 
 
 def test_neighbours_near_and_gradient():
     """neighbours_near equals a brute-force search; the (renormalised) SPH gradient of the
-    hydrostatic pressure is (0, -rho0 g) within 3 % in the interior, in the lowest row next to
-    the floor and in the top row at the free surface (the field is linear there too)."""
+    hydrostatic pressure is (0, -rho0 g) in the interior, in the lowest row next to the floor
+    and in the top row at the free surface: the renormalisation makes it exact for a linear
+    field, so to round-off: 5e-12 relative in y (measured 8.3e-13), 5e-16 rho0 g in x
+    (measured 6.2e-17)."""
     dx = 0.005
     F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.1, 0.1))]), tank(0.1, 0.2), (0.0, -G), None, threads=1)
     pts = np.array([[0.05, 0.05], [0.0, 0.0], [0.2, 0.2]])
@@ -80,13 +152,12 @@ def test_neighbours_near_and_gradient():
     want = np.nonzero((d <= 0.012).any(axis=1))[0]
     assert np.array_equal(np.sort(got), want)
     inner = np.nonzero((np.abs(F.x[:, 0] - 0.05) < 0.02) & (np.abs(F.x[:, 1] - 0.05) < 0.02))[0]
-    gp = F.gradient(inner, "p")
-    assert np.allclose(gp[:, 1], -1000.0 * G, rtol=0.03), gp[:, 1]
-    assert np.all(np.abs(gp[:, 0]) < 0.03 * 1000.0 * G)
-    for rows in (F.x[:, 1] < dx, F.x[:, 1] > 0.1 - dx):
-        sel = np.nonzero((np.abs(F.x[:, 0] - 0.05) < 0.02) & rows)[0]
+    for sel in (inner, *(np.nonzero((np.abs(F.x[:, 0] - 0.05) < 0.02) & rows)[0]
+                         for rows in (F.x[:, 1] < dx, F.x[:, 1] > 0.1 - dx))):
         assert sel.size >= 5
-        assert np.allclose(F.gradient(sel, "p")[:, 1], -1000.0 * G, rtol=0.03)
+        gp = F.gradient(sel, "p")
+        np.testing.assert_allclose(gp[:, 1], -1000.0 * G, rtol=5e-12, atol=0)
+        assert np.all(np.abs(gp[:, 0]) < 5e-16 * 1000.0 * G), gp[:, 0]
     # after steps (the evaluation's cell list is reused) and after moving particles (rebuilt)
     pts = np.array([[0.05, 0.05], [0.099, 0.003], [0.2, 0.2], [-0.01, 0.05]])
     for move in (False, True):
@@ -97,6 +168,22 @@ def test_neighbours_near_and_gradient():
         for radius in (0.002, 0.012):
             want = np.nonzero((d <= radius).any(axis=1))[0]
             assert np.array_equal(F.neighbours_near(pts, radius), want), (move, radius)
+
+
+def test_taylor_gradients_follow_the_tait_curve():
+    """FluidSolver.taylor_gradients (the coupling's Eq. 22): ∇p = P'(ρ) ∇ρ through the Tait
+    law from the SPH gradient of ρ.  In the hydrostatic start, p = ρ0 g (H − y) exactly, so
+    ∇p = (0, −ρ0 g): within 4e-3 relative in y over the column's middle (every row, floor and
+    free surface included; measured 4.5e-4: ρ(y) is not linear, (γ−1)/γ p/B ~ 1.5 % curvature,
+    and the renormalised gradient is exact only for linear fields), x-component at round-off
+    (measured 3.6e-17 ρ0 g; asserted 5e-16).  A 10 % error in P'(ρ) is 25x the tolerance."""
+    dx = 0.005
+    F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.1, 0.1))]), tank(0.1, 0.2), (0.0, -G), None, threads=1)
+    sel = np.nonzero(np.abs(F.x[:, 0] - 0.05) < 0.02)[0]
+    gr, gp = F.taylor_gradients(sel)
+    assert len(sel) == 160 and np.all(gr[:, 1] < 0)
+    np.testing.assert_allclose(gp[:, 1], -1000.0 * G, rtol=4e-3, atol=0)
+    assert np.all(np.abs(gp[:, 0]) < 5e-16 * 1000.0 * G)
 
 
 # ---------------------------------------------------------------- hydrostatic tank

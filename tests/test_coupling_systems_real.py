@@ -1,0 +1,57 @@
+"""The coupled systems on the real structure (dolfinx plate) and the real fluid (fsi.sph):
+the serial Woodbury solve (K factorised when refreshed, modified Newton) against the nested
+MatNest -> AIJ -> MUMPS saddle point (full Newton) and the condensed solve."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+pytest.importorskip("dolfinx")
+from test_coupling_solvers import IMPACT, _sim  # noqa: E402
+
+from fsi.coupling.coupler import Coupler  # noqa: E402
+
+# the impact case of tests/test_coupling_solvers.py, clamped at both ends, with damping, the
+# block 1 mm above the plate
+PLATE = (IMPACT.format(clamped='["left", "right"]').replace("end_time = 0.006", "end_time = 0.004")
+         .replace("lower = [0.015, 0.0055]", "lower = [0.015, 0.0045]")
+         .replace("upper = [0.025, 0.0115]", "upper = [0.025, 0.0105]")
+         .replace("damping_ratio = 0.0", "damping_ratio = 0.02"))
+
+
+def _run(tmp_path, method):
+    sim = _sim(tmp_path, PLATE, method)
+    case = sim.case
+    sim.coupler = Coupler(case.coupling, sim.structure, sim.fluid, MPI.COMM_WORLD, sim.dt,
+                          gravity=case.gravity, method=method, structure_comm=sim.structure.comm)
+    sim.fluid.v[:, 1] = -1.0
+    x0 = sim.fluid.x.copy()
+    contacts = 0
+    while sim.t < case.run.end_time - 1e-12:
+        sim.step()
+        contacts = max(contacts, sim.coupler.stats["contacts"])
+    return sim, x0, contacts
+
+
+def test_woodbury_and_nest_agree_on_the_real_plate(tmp_path):
+    """A 10 × 6 mm block at 1 m/s onto the clamped–clamped plate (8 × 2 Q2, SVK, ζ = 2 %),
+    333 steps: Woodbury (modified Newton on a kept factorisation, contacts by the Woodbury
+    identity), nest (MatNest → AIJ → MUMPS, full Newton) and condensed give the same
+    structure displacement and particle displacements.  Both Newtons stop at 1e-8 of the
+    force scale (or an increment 1e-9 of the displacement), so they agree to that effect:
+    measured nest vs condensed 3.6e-13 (round-off), Woodbury vs nest 2.8e-10 to 9.7e-10 of the
+    largest displacement over three runs (the refresh policy is timed); asserted at 3e-12 and
+    5e-9.  No particle inside the plate (fsi.penetration)."""
+    res = {m: _run(tmp_path, m) for m in ("woodbury", "nest", "condensed")}
+    u = {m: r[0].structure.u.x.array.copy() for m, r in res.items()}
+    dx = {m: r[0].fluid.x - r[1] for m, r in res.items()}
+    scale = np.abs(u["nest"]).max()
+    assert scale > 1e-5 and min(r[2] for r in res.values()) >= 10      # a real impact
+    d_nc = max(np.abs(u["nest"] - u["condensed"]).max(), np.abs(dx["nest"] - dx["condensed"]).max()) / scale
+    d_wn = max(np.abs(u["woodbury"] - u["nest"]).max(), np.abs(dx["woodbury"] - dx["nest"]).max()) / scale
+    print(f"nest vs condensed {d_nc:.2e}, woodbury vs nest {d_wn:.2e} of {scale:.3e} m")
+    assert d_nc < 3e-12, d_nc
+    assert d_wn < 5e-9, d_wn
+    for sim, _, _ in res.values():
+        assert sim.max_penetration == 0.0

@@ -12,9 +12,12 @@ For a probe signal u(t) computed at spacings h_1 > h_2 > ... (ratio r = h_k / h_
   u* = u_fine + (u_fine - u_coarse) / (r^p - 1), point by point in t, and each run's
   distance to it (the discretisation error of that run, as far as the asymptotic form holds).
 
-An observed order that is not a finite positive number (differences that do not shrink, or
-change sign point by point) means the runs are not in the asymptotic range; the Richardson
-estimate is then not formed (None).
+The Richardson estimate is formed only when the observed order is at least ``MIN_ORDER``: its
+correction is 1/(r^p - 1) times the last difference, 1 at p = 1, 3 at p = 0.42, 17 at p = 0.08,
+and an extrapolation by more than three times the last difference says more about the noise
+in p than about the limit (Roache 1998 asks for an observed order near the formal one).  An
+order below it (or not finite: differences that do not shrink) means the runs are not in the
+asymptotic range; the estimate is then None.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ import math
 import numpy as np
 
 WINDOW = (0.02, 0.40)     # s: the Antoci gate's comparison window (issue 12)
+MIN_ORDER = math.log(4.0 / 3.0) / math.log(2.0)    # 0.415: the correction is at most 3x the last difference
 
 
 def common_grid(t0: float, t1: float, n: int = 381) -> np.ndarray:
@@ -57,9 +61,11 @@ def observed_orders(diffs: list[float], ratio: float = 2.0) -> list[float]:
     return out
 
 
-def richardson(coarse: np.ndarray, fine: np.ndarray, order: float, ratio: float = 2.0):
-    """u* = fine + (fine - coarse) / (ratio^p - 1), or None when p is not finite and > 0."""
-    if not (math.isfinite(order) and order > 0):
+def richardson(coarse: np.ndarray, fine: np.ndarray, order: float, ratio: float = 2.0,
+               min_order: float = MIN_ORDER):
+    """u* = fine + (fine - coarse) / (ratio^p - 1), or None when p is not finite or below
+    ``min_order`` (module docstring)."""
+    if not (math.isfinite(order) and order >= min_order):
         return None
     return fine + (fine - coarse) / (ratio ** order - 1.0)
 

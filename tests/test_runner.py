@@ -169,7 +169,7 @@ def test_outputs_follow_the_contract(tmp_path):
     r = run_fsi([CASES / "dam_break.toml", "--out", out, *_sets(FLUID_SET[:1] + ["run.end_time=0.02"])])
     assert r.returncode == 0, r.stderr
     header = (out / "probes.csv").read_text().splitlines()[0]
-    assert header == "time,level_column,level_mid,p_floor"
+    assert header == "time,level_column,level_mid,p_floor,front"
     s = json.loads((out / "summary.json").read_text())
     for key in ("status", "steps", "wall_seconds", "fluid_particles", "structure_dofs", "ranks",
                 "max_penetration", "momentum_imbalance", "sph_seconds", "structure_seconds",

@@ -13,7 +13,7 @@ import sys
 import time
 
 UNITS = {"displacement": "m", "velocity": "m/s", "water_level": "m", "pressure": "Pa",
-         "fluid_force": "N/m", "fluid_moment": "N m/m"}
+         "surge_front": "m", "fluid_force": "N/m", "fluid_moment": "N m/m"}
 
 
 def _hms(seconds: float) -> str:

@@ -64,7 +64,7 @@ def snapshot_png(sim, path: str, pressure_range: tuple[float, float] | None = No
 
 QUANTITY_LABELS = {"displacement": "displacement [m]", "velocity": "velocity [m/s]",
                    "water_level": "water level [m]", "pressure": "pressure [Pa]",
-                   "fluid_force": "fluid force [N/m]", "fluid_moment": "fluid moment [N m/m]"}
+                   "surge_front": "surge front x [m]", "fluid_force": "fluid force [N/m]", "fluid_moment": "fluid moment [N m/m]"}
 
 
 def probes_png(case, probes_csv: str, path: str) -> None:

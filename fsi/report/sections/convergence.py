@@ -87,8 +87,9 @@ def _study_table(title: str, rows: list, st: dict, unit_note: str, exp_label: st
     lim = st["limit"]
     md += ["", ("Richardson limit from the two finest runs with the finest observed order "
                 f"p = {st['order']:.2f}." if lim is not None else
-                "No Richardson limit: the observed order is not a positive number (the runs are not in the "
-                "asymptotic range)."), ""]
+                f"No Richardson limit: the finest observed order ({st['order']:.2f}) is below "
+                f"{conv.MIN_ORDER:.2f}, where the extrapolation would exceed three times the last difference "
+                "(the runs are not in the asymptotic range)."), ""]
     return md
 
 

@@ -59,22 +59,20 @@ def particle_energy(x, v, rho, m, fluid_cfg, gravity) -> float:
 
 
 class ContactWork:
-    """W_cf, the energy the coupler's update gives this rank's particles: ``before()`` keeps
-    the state, ``after()`` adds the energy change of the particles it changed."""
+    """W_cf, the energy the coupler's update gives this rank's particles: ``add()`` the energy
+    change of the particles it moved (their state before the update and their indices,
+    ``Coupler.moved``)."""
 
     def __init__(self, fluid_cfg, gravity):
         self.cfg, self.g = fluid_cfg, gravity
         self.fluid = 0.0
 
-    def before(self, F) -> None:
-        self._x, self._v, self._rho = F.x.copy(), F.v.copy(), F.rho.copy()
-
-    def after(self, F) -> None:
-        ch = np.flatnonzero((F.x != self._x).any(axis=1) | (F.v != self._v).any(axis=1) | (F.rho != self._rho))
-        if len(ch):
-            m = np.broadcast_to(np.asarray(F.m, dtype=float), (len(F.x),))[ch]
-            self.fluid += (particle_energy(F.x[ch], F.v[ch], F.rho[ch], m, self.cfg, self.g)
-                           - particle_energy(self._x[ch], self._v[ch], self._rho[ch], m, self.cfg, self.g))
+    def add(self, F, moved) -> None:
+        idx, x0, v0, rho0 = moved
+        if len(idx):
+            m = np.broadcast_to(np.asarray(F.m, dtype=float), (len(F.x),))[idx]
+            self.fluid += (particle_energy(F.x[idx], F.v[idx], F.rho[idx], m, self.cfg, self.g)
+                           - particle_energy(x0, v0, rho0, m, self.cfg, self.g))
 
 
 class EnergyLog:

@@ -41,8 +41,11 @@ def _build_fluid(case: Case, comm):
 
 
 def _build_structure(case: Case, comm):
+    """A coupled run evaluates the residual by the forms' generated kernels from numba (no
+    per-call set-up); a structure-only run by dolfinx's assembler and does not load numba."""
     from fsi.structure.solver import StructureSolver
-    return StructureSolver(case.structure, case.gravity, comm, analysis=case.run.analysis)
+    return StructureSolver(case.structure, case.gravity, comm, analysis=case.run.analysis,
+                           cell_kernels=case.coupled)
 
 
 def _structure_comm(case: Case, comm):
@@ -170,9 +173,9 @@ class Simulation:
             with self.timers("sph"):
                 self.fluid.step(dt)                           # 1. SPH step
         if self.coupler is not None:
-            self.contact_work.before(self.fluid)
             stats = self.coupler.step(dt, t_new)              # 2.-4. detect, coupled solve, update
-            self.contact_work.after(self.fluid)
+            with self.timers("energy"):
+                self.contact_work.add(self.fluid, self.coupler.moved)
             self.contact_penetration = max(self.contact_penetration, stats.get("max_penetration", 0.0))
             with self.timers("penetration"):
                 depth, inside = self.boundary.measure(self.fluid.x, self.comm)

@@ -83,15 +83,18 @@ class Coupler:
         self.newton = ContactNewton(self.S, self.system, StoppingTest(newton_rtol, newton_utol, newton_maxit),
                                     TangentPolicy(not self.system.keeps_factor, comm if replicated else None),
                                     self.scomm, max_passes=int(cfg.max_active_set_iter),
-                                    friction_coefficient=self.friction, gap_tol=1e-9 * self.layer_depth)
+                                    friction_coefficient=self.friction, gap_tol=1e-9 * self.layer_depth,
+                                    element_size=_shortest_segment(surf))
         self.newton_maxit = newton_maxit
         self._surface_nodes = np.unique(surf.dofs[:, 0], return_index=True)[1]   # one row per node
+        self._used = np.unique(surf.segments)                                    # points on a segment
         self._prev_points = None
+        self.moved = (np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
         self._steps = 0
         self._contacts_total = 0
         self._load_int = np.zeros(4)   # ∫F_x, ∫F_y, ∫M_z dt and ∫dt since the last take_load()
         self.contact_work_structure = 0.0   # the contact's work on the structure (_account_work)
-        self._work_prev = None              # (nodal force, points) at the end of the last step
+        self._work_prev = self._work_start()  # (nodal force, points) at the end of the last step
         self.stats = {"momentum_imbalance": 0.0, "max_penetration": 0.0, "contacts": 0,
                       "newton_iterations": 0, "active_set_iterations": 0, "contacts_mean": 0.0,
                       "active_set_unconverged": 0}
@@ -101,9 +104,6 @@ class Coupler:
         """One coupled step (module doc); returns ``stats``."""
         T = self.timers
         with T("coupling.detect"):
-            if self._work_prev is None:          # the first step starts without contact forces
-                rows = self._surface_nodes
-                self._work_prev = (np.zeros((len(rows), 2)), self.S.surface().points[rows].copy())
             self.S.begin_step(dt, t_new)
             surf = self.S.surface()
             found = self._detect(surf, dt)
@@ -142,7 +142,7 @@ class Coupler:
         than that in one step) for the penetration check."""
         margin = 0.5 * float(w.lengths.max())
         bins = build_bins(w, depth + 1.5 * margin)
-        cand = np.asarray(self.F.neighbours_near(sample_points(w), depth + margin), dtype=np.int64)
+        cand = np.asarray(self.F.neighbours_near(sample_points(w, self._used), depth + margin), dtype=np.int64)
         return bins, cand, detect(self.F.x, cand, w, bins, depth)
 
     def _relocate(self, found: Detection, res, dt: float) -> np.ndarray:
@@ -150,8 +150,10 @@ class Coupler:
         all ranks."""
         mine = found.rows.mine
         dup = res.uacc[mine] * res.active[mine, None]
-        self._v0 = self.F.v[found.local.idx].copy()
-        p_fluid = update.relocate(self.F, found.local.idx, dup, dt, self.taylor, self.set_acceleration)
+        idx, F = found.local.idx, self.F
+        self._v0 = F.v[idx].copy()
+        self.moved = (idx, F.x[idx].copy(), self._v0, F.rho[idx].copy())   # before the update
+        p_fluid = update.relocate(F, idx, dup, dt, self.taylor, self.set_acceleration)
         return self._reduce(p_fluid, MPI.SUM)
 
     def _diagnose(self, found: Detection, res, surf: Surface, p_fluid, dt: float) -> None:
@@ -166,7 +168,7 @@ class Coupler:
             load = np.zeros(3)
         imp = dt * load[:2]
         self._load_int += dt * np.array([*load, 1.0])
-        m = self._masses(con.idx)
+        m = rows.mass[rows.mine]
         pref = float((m * np.sqrt(np.einsum("ij,ij->i", self._v0, self._v0))).sum()) if len(con) else 0.0
         imbalance = update.relative_mismatch(p_fluid, imp, 1e-12 * self._reduce(pref, MPI.SUM))
         # penetration of the true deformed surface, on the detection's candidates and bins
@@ -197,14 +199,20 @@ class Coupler:
         f = (-np.column_stack((fd[surf.dofs[rows, 0]], fd[surf.dofs[rows, 1]])) if fd is not None
              else np.zeros((len(rows), 2)))
         x = points_end[rows]
-        if self._work_prev is not None:
-            f0, x0 = self._work_prev
-            self.contact_work_structure += 0.5 * float(np.sum((f0 + f) * (x - x0)))
+        f0, x0 = self._work_prev
+        self.contact_work_structure += 0.5 * float(np.sum((f0 + f) * (x - x0)))
         self._work_prev = (f, x.copy())
+
+    def _work_start(self):
+        """The contact work's state at the start of a run or a resumed segment: no contact
+        force yet, the surface nodes where the structure is."""
+        rows = self._surface_nodes
+        return np.zeros((len(rows), 2)), self.S.surface().points[rows].copy()
 
     # ------------------------------------------------------------------ helpers
     def _masses(self, idx: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(np.asarray(self.F.m, dtype=np.float64), (len(self.F.x),))[idx]
+        m = np.asarray(self.F.m, dtype=np.float64)
+        return np.full(len(idx), float(m)) if m.ndim == 0 else m[idx]
 
     def _spacing(self):
         m = np.asarray(self.F.m, dtype=float).ravel()
@@ -278,7 +286,7 @@ class Coupler:
 
     # ------------------------------------------------------------------ restart
     def get_state(self):
-        f0, x0 = self._work_prev if self._work_prev is not None else (np.zeros((0, 2)), np.zeros((0, 2)))
+        f0, x0 = self._work_prev
         return {"steps": np.array([self._steps, self._contacts_total], dtype=np.int64),
                 "contact_work": np.array([self.contact_work_structure]), "work_force": f0, "work_points": x0,
                 "r0_max": np.array([self.newton.stop.r0_max]),
@@ -293,10 +301,17 @@ class Coupler:
             self._load_int = np.asarray(state["load_integral"], dtype=float).ravel()[:4].copy()
         pp = np.asarray(state.get("prev_points", np.zeros((0, 2))))
         self._prev_points = pp if len(pp) else None
+        self._work_prev = self._work_start()          # the structure's state is restored first
         if "contact_work" in state:
             self.contact_work_structure = float(np.asarray(state["contact_work"]).ravel()[0])
             f0 = np.asarray(state["work_force"], dtype=float)
-            self._work_prev = (f0, np.asarray(state["work_points"], dtype=float)) if len(f0) else None
+            if len(f0):
+                self._work_prev = (f0, np.asarray(state["work_points"], dtype=float))
+
+
+def _shortest_segment(surf: Surface) -> float:
+    d = surf.points_ref[surf.segments[:, 1]] - surf.points_ref[surf.segments[:, 0]]
+    return float(np.sqrt(np.einsum("ij,ij->i", d, d)).min()) if len(d) else 0.0
 
 
 def _displacement_scale(surf: Surface) -> float:

@@ -12,6 +12,10 @@ Structure (from the structure solver's ``energy()``): kinetic ½ u̇ᵀ M u̇, e
 gravitational −∫ ρ_s g·(X + u) dX, and the work dissipated by Rayleigh damping
 ∫ u̇ᵀ C u̇ dt.
 
+Moving walls: the work W_wall = ∫ Σ F_ik·w_k dt the walls' images do on the fluid (F_ik the
+force of image k on particle i, w_k the wall's velocity where k was reflected;
+fsi.sph.walls.wall_power), summed over the steps by the fluid solver.
+
 Contact (SSOSD relocations): the work it does on the fluid, W_cf = the energy (kinetic +
 gravitational + internal) the coupler's update adds to the particles it moves, measured from
 their states before and after it (:class:`ContactWork`); on the structure, W_cs = the work of
@@ -21,7 +25,8 @@ the contact's nodal forces f = −Ws^T λ on the surface nodes' displacement, tr
 relocation is dissipative: W_c ≤ 0; reported as contact_dissipated = −W_c).
 
 What artificial viscosity, XSPH and the SPH time discretisation dissipate is the remainder:
-E(0) + W_ext + W_c − E(t) − D_damping (reported as "other_dissipated": viscosity + numerical).
+E(0) + W_ext + W_c + W_wall − E(t) − D_damping (reported as "other_dissipated": viscosity +
+numerical).
 """
 from __future__ import annotations
 
@@ -44,9 +49,11 @@ def fluid_energy(F, fluid_cfg, gravity, comm) -> dict:
         -float(np.sum(m * (F.x @ g))),
         float(np.sum(m * tait_specific_energy(np.asarray(F.rho), fluid_cfg.density,
                                               fluid_cfg.sound_speed, fluid_cfg.gamma))),
+        float(getattr(F, "wall_work", 0.0)),
     ])
     tot = comm.allreduce(local)
-    return {"fluid_kinetic": tot[0], "fluid_gravitational": tot[1], "fluid_internal": tot[2]}
+    return {"fluid_kinetic": tot[0], "fluid_gravitational": tot[1], "fluid_internal": tot[2],
+            "wall_work": tot[3]}
 
 
 def particle_energy(x, v, rho, m, fluid_cfg, gravity) -> float:
@@ -80,7 +87,7 @@ class EnergyLog:
 
     FIELDS = ("fluid_kinetic", "fluid_gravitational", "fluid_internal", "structure_kinetic",
               "structure_elastic", "structure_gravitational", "damping_dissipated", "external_work",
-              "contact_work")
+              "contact_work", "wall_work")
 
     def __init__(self):
         self.initial: dict | None = None
@@ -109,9 +116,10 @@ class EnergyLog:
         damping = f["damping_dissipated"] - i["damping_dissipated"]
         ext = f["external_work"] - i["external_work"]
         contact = f.get("contact_work", 0.0) - i.get("contact_work", 0.0)
+        wall = f.get("wall_work", 0.0) - i.get("wall_work", 0.0)
         return {"initial": i["stored"], "final": f["stored"], "damping_dissipated": damping,
-                "external_work": ext, "contact_dissipated": -contact,
-                "other_dissipated": i["stored"] + ext + contact - f["stored"] - damping,
+                "external_work": ext, "contact_dissipated": -contact, "wall_work": wall,
+                "other_dissipated": i["stored"] + ext + contact + wall - f["stored"] - damping,
                 "final_parts": {k: f.get(k, 0.0) for k in self.FIELDS}}
 
     def state(self) -> dict:

@@ -8,6 +8,7 @@
     python -m fsi.report convergence  # each fluid model against its own refinement (Antoci gate,
                                       # obstacle, dam break), two-error work-precision, the Antoci
                                       # input band, the flow at the tip, pressure noise
+    python -m fsi.report lifting_gate # the dam break through a lifting gate (walls that move)
     python -m fsi.report all
 
 The package: ``runner`` runs (or reuses, or resumes) the cases in ``RUNS/<case>/<label>/``;

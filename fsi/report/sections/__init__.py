@@ -10,7 +10,7 @@ subcommand, add a module and list it in ``COMMANDS``.
 """
 from __future__ import annotations
 
-from fsi.report.sections import convergence, stability, studies, validation
+from fsi.report.sections import convergence, moving_walls, stability, studies, validation
 
 # subcommand -> (its modules in order, the Markdown file it writes)
 COMMANDS = {
@@ -18,6 +18,7 @@ COMMANDS = {
     "studies": ((studies,), "studies.md"),
     "stability": ((stability,), "stability.md"),
     "convergence": ((convergence,), "convergence.md"),
-    "all": ((validation, studies, stability, convergence), "report.md"),
+    "lifting_gate": ((moving_walls,), "lifting_gate.md"),
+    "all": ((validation, studies, stability, convergence, moving_walls), "report.md"),
 }
-MODULES = (validation, studies, stability, convergence)
+MODULES = (validation, studies, stability, convergence, moving_walls)

@@ -317,8 +317,9 @@ def test_structure_clamped_to_a_rotating_wall_rotates_rigidly():
 def test_rolling_tank_with_baffle_on_two_ranks(tmp_path, fsi_run):
     """cases/rolling_tank_baffle.toml at 8 mm for 0.3 s on 1 and 2 ranks (a moving tank, a
     baffle clamped to it, the contact): no particle inside the baffle in either, and the
-    probes agree to rounding amplified by the flow (baffle tip 8.6e-10 m of 9 mm, levels 1e-11 m
-    measured: tolerance 5e-9 m), as do the walls' and the clamp's work (1e-11 J/m)."""
+    probes agree to rounding amplified by the flow (baffle tip 1.0e-11 m of 4.9 mm, levels
+    9e-13 m measured: tolerance 1e-10 m), as do the walls' and the clamp's work (6e-12 J/m
+    measured: tolerance 1e-10)."""
     import json
     out = {}
     for n in (1, 2):
@@ -332,9 +333,9 @@ def test_rolling_tank_with_baffle_on_two_ranks(tmp_path, fsi_run):
         out[n] = (np.loadtxt(d / "probes.csv", delimiter=",", skiprows=1), s["energy"])
     (a, ea), (b, eb) = out[1], out[2]
     assert a.shape == b.shape
-    assert np.abs(a[:, 1:] - b[:, 1:]).max() < 5e-9
-    assert abs(ea["wall_work"] - eb["wall_work"]) < 1e-9
-    assert abs(ea["external_work"] - eb["external_work"]) < 1e-9
+    assert np.abs(a[:, 1:] - b[:, 1:]).max() < 1e-10
+    assert abs(ea["wall_work"] - eb["wall_work"]) < 1e-10
+    assert abs(ea["external_work"] - eb["external_work"]) < 1e-10
 
 
 # ---------------------------------------------------------------------------- against linear theory

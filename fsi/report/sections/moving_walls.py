@@ -66,15 +66,18 @@ def lifting_gate(ctx: Context) -> list[str]:
     if one in by_label and many in by_label and one != many:
         a, b = by_label[one], by_label[many]
         n = min(len(a["time"]), len(b["time"]))
-        diff = max(float(np.max(np.abs(a[k][:n] - b[k][:n]))) for k, _ in PROBES)
+        key = PROBES[0][0]
+        m = int(np.argmax(np.abs(b[key][:n]))) + 1               # up to the first probe's peak
+        diff = [max(float(np.max(np.abs(a[k][:j] - b[k][:j]))) for k, _ in PROBES) for j in (m, n)]
         scale = max(float(np.max(np.abs(b[k][:n]))) for k, _ in PROBES)
         md += [f"1 rank against {ctx.args.ranks} ranks at {spacings[0] * 1e3:g} mm: the plate probes differ by at "
-               f"most {diff * 1e3:.3g} mm (largest displacement {scale * 1e3:.3g} mm).", ""]
+               f"most {diff[0] * 1e3:.3g} mm up to the peak at {PROBES[0][1]} (t = {b['time'][m - 1]:.3f} s) and "
+               f"{diff[1] * 1e3:.3g} mm over the whole run (largest displacement {scale * 1e3:.3g} mm).", ""]
     if curves:
         gate = fcase.load(str(CASES / f"{CASE}.toml")).walls[1].motion
         md += ["", f"![plate probes]({_plot(ctx, curves, gate)})", ""]
         finest = [sp for sp in specs if sp.ranks == ctx.args.ranks][-1]
-        md += _snapshots(ctx, CASE, finest)
+        md += _snapshots(ctx, CASE, finest, "Snapshots every 0.05 s ({label}; the gate drawn where it is):")
     return md
 
 

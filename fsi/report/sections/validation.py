@@ -65,15 +65,17 @@ def antoci(ctx: Context) -> list[str]:
     return md
 
 
-def _snapshots(ctx: Context, case: str, spec) -> list[str]:
-    """The finest run's frame pictures, copied beside the report."""
+def _snapshots(ctx: Context, case: str, spec,
+               caption: str = "Snapshots every 0.04 s ({label}; the paper's Fig. 5):") -> list[str]:
+    """The finest run's frame pictures, copied beside the report (``caption``: the line above
+    them, {label} the run's)."""
     fdir = spec.outdir(ctx.runs) / "frames"
     pngs = sorted(fdir.glob("frame_*.png")) if fdir.is_dir() else []
     if not pngs:
         return []
     sdir = ctx.out / f"{case}_frames"
     sdir.mkdir(exist_ok=True)
-    md = [f"Snapshots every 0.04 s ({spec.label}; the paper's Fig. 5):", ""]
+    md = [caption.format(label=spec.label), ""]
     for p in pngs:
         shutil.copy(p, sdir / p.name)
         md.append(f"![]({sdir.name}/{p.name})")

@@ -158,14 +158,21 @@ def test_safeguard_sweeps_particles_ahead_of_a_fast_wall():
 
 
 # ---------------------------------------------------------------------------- fluid and walls
-TANK = """
+def _water(c0: float, dx: float, fluid_extra: str = "") -> str:
+    """The [run], [gravity] and [fluid] sections of the scenes below (they are stepped by hand:
+    end_time is not used)."""
+    return f"""
 [run]
 end_time = 1.0
 [gravity]
 g = [0.0, -9.81]
 [fluid]
-sound_speed = 10.0
-spacing = 0.005
+sound_speed = {c0}
+spacing = {dx}
+{fluid_extra}"""
+
+
+TANK = _water(10.0, 0.005) + """
 [[fluid.block]]
 lower = [0.0, 0.0]
 upper = [0.3, 0.1]
@@ -204,14 +211,7 @@ translation = [[0.0, 0.0], [{10 * V}, 0.0]]
     assert abs(Fm.wall_work) < 1e-6
 
 
-PISTON = """
-[run]
-end_time = 1.0
-[gravity]
-g = [0.0, -9.81]
-[fluid]
-sound_speed = 10.0
-spacing = 0.005
+PISTON = _water(10.0, 0.005) + """
 [[fluid.block]]
 lower = [0.05, 0.0]
 upper = [0.6, 0.1]
@@ -358,14 +358,7 @@ def _damped_cosine_fit(t, y, omega0, t_ref):
     return abs(w), abs(a), g
 
 
-SLOSH = """
-[run]
-end_time = 3.0
-[gravity]
-g = [0.0, -9.81]
-[fluid]
-sound_speed = 20.0
-spacing = 0.005
+SLOSH = _water(20.0, 0.005) + """
 [[fluid.block]]
 lower = [0.0, 0.0]
 upper = [0.4, 0.1]
@@ -412,14 +405,6 @@ def test_sloshing_after_a_push_has_the_linear_period():
 
 
 WAVEMAKER = """
-[run]
-end_time = 2.5
-[gravity]
-g = [0.0, -9.81]
-[fluid]
-sound_speed = {c0}
-spacing = {dx}
-viscosity = {{ alpha = 0.02, beta = 0.0 }}
 [[fluid.block]]
 lower = [0.0, 0.0]
 upper = [0.8, 0.05]
@@ -448,7 +433,8 @@ def test_piston_wavemaker_height_follows_biesel():
     omega = math.sqrt(9.81 * k * math.tanh(k * h))
     f = omega / (2 * math.pi)
     biesel = 2 * (math.cosh(2 * k * h) - 1) / (math.sinh(2 * k * h) + 2 * k * h)
-    F, _ = _fluid(WAVEMAKER.format(c0=7.0, dx=h / 15, a=S / 2, f=f))
+    F, _ = _fluid(_water(7.0, h / 15, "viscosity = { alpha = 0.02, beta = 0.0 }")
+                  + WAVEMAKER.format(a=S / 2, f=f))
     xp = 2 * h
     dt = F.stable_dt(0.2)
     ts, level = [], []

@@ -158,14 +158,21 @@ def test_safeguard_sweeps_particles_ahead_of_a_fast_wall():
 
 
 # ---------------------------------------------------------------------------- fluid and walls
-TANK = """
+def _water(c0: float, dx: float, fluid_extra: str = "") -> str:
+    """The [run], [gravity] and [fluid] sections of the scenes below (they are stepped by hand:
+    end_time is not used)."""
+    return f"""
 [run]
 end_time = 1.0
 [gravity]
 g = [0.0, -9.81]
 [fluid]
-sound_speed = 10.0
-spacing = 0.005
+sound_speed = {c0}
+spacing = {dx}
+{fluid_extra}"""
+
+
+TANK = _water(10.0, 0.005) + """
 [[fluid.block]]
 lower = [0.0, 0.0]
 upper = [0.3, 0.1]
@@ -204,14 +211,7 @@ translation = [[0.0, 0.0], [{10 * V}, 0.0]]
     assert abs(Fm.wall_work) < 1e-6
 
 
-PISTON = """
-[run]
-end_time = 1.0
-[gravity]
-g = [0.0, -9.81]
-[fluid]
-sound_speed = 10.0
-spacing = 0.005
+PISTON = _water(10.0, 0.005) + """
 [[fluid.block]]
 lower = [0.05, 0.0]
 upper = [0.6, 0.1]
@@ -317,8 +317,9 @@ def test_structure_clamped_to_a_rotating_wall_rotates_rigidly():
 def test_rolling_tank_with_baffle_on_two_ranks(tmp_path, fsi_run):
     """cases/rolling_tank_baffle.toml at 8 mm for 0.3 s on 1 and 2 ranks (a moving tank, a
     baffle clamped to it, the contact): no particle inside the baffle in either, and the
-    probes agree to rounding amplified by the flow (baffle tip 8.6e-10 m of 9 mm, levels 1e-11 m
-    measured: tolerance 5e-9 m), as do the walls' and the clamp's work (1e-11 J/m)."""
+    probes agree to rounding amplified by the flow (baffle tip 1.0e-11 m of 4.9 mm, levels
+    9e-13 m measured: tolerance 1e-10 m), as do the walls' and the clamp's work (6e-12 J/m
+    measured: tolerance 1e-10)."""
     import json
     out = {}
     for n in (1, 2):
@@ -332,9 +333,9 @@ def test_rolling_tank_with_baffle_on_two_ranks(tmp_path, fsi_run):
         out[n] = (np.loadtxt(d / "probes.csv", delimiter=",", skiprows=1), s["energy"])
     (a, ea), (b, eb) = out[1], out[2]
     assert a.shape == b.shape
-    assert np.abs(a[:, 1:] - b[:, 1:]).max() < 5e-9
-    assert abs(ea["wall_work"] - eb["wall_work"]) < 1e-9
-    assert abs(ea["external_work"] - eb["external_work"]) < 1e-9
+    assert np.abs(a[:, 1:] - b[:, 1:]).max() < 1e-10
+    assert abs(ea["wall_work"] - eb["wall_work"]) < 1e-10
+    assert abs(ea["external_work"] - eb["external_work"]) < 1e-10
 
 
 # ---------------------------------------------------------------------------- against linear theory
@@ -357,14 +358,7 @@ def _damped_cosine_fit(t, y, omega0, t_ref):
     return abs(w), abs(a), g
 
 
-SLOSH = """
-[run]
-end_time = 3.0
-[gravity]
-g = [0.0, -9.81]
-[fluid]
-sound_speed = 20.0
-spacing = 0.005
+SLOSH = _water(20.0, 0.005) + """
 [[fluid.block]]
 lower = [0.0, 0.0]
 upper = [0.4, 0.1]
@@ -411,14 +405,6 @@ def test_sloshing_after_a_push_has_the_linear_period():
 
 
 WAVEMAKER = """
-[run]
-end_time = 2.5
-[gravity]
-g = [0.0, -9.81]
-[fluid]
-sound_speed = {c0}
-spacing = {dx}
-viscosity = {{ alpha = 0.02, beta = 0.0 }}
 [[fluid.block]]
 lower = [0.0, 0.0]
 upper = [0.8, 0.05]
@@ -447,7 +433,8 @@ def test_piston_wavemaker_height_follows_biesel():
     omega = math.sqrt(9.81 * k * math.tanh(k * h))
     f = omega / (2 * math.pi)
     biesel = 2 * (math.cosh(2 * k * h) - 1) / (math.sinh(2 * k * h) + 2 * k * h)
-    F, _ = _fluid(WAVEMAKER.format(c0=7.0, dx=h / 15, a=S / 2, f=f))
+    F, _ = _fluid(_water(7.0, h / 15, "viscosity = { alpha = 0.02, beta = 0.0 }")
+                  + WAVEMAKER.format(a=S / 2, f=f))
     xp = 2 * h
     dt = F.stable_dt(0.2)
     ts, level = [], []

@@ -41,6 +41,8 @@ def add_options(p) -> None:
     p.add_argument("--conv-obstacle-spacings", default="4,2,1", help="elastic obstacle spacings [mm]")
     p.add_argument("--conv-dam-spacings", default="5,2.5,1.25", help="dam break spacings [mm] (a/20, a/40, a/80)")
     p.add_argument("--band-spacing", default="1", help="spacing [mm] of the Antoci input band and tip study")
+    p.add_argument("--others-finest", default="0",
+                   help="finest spacing [mm] of the families of the models after the first (0: all)")
 
 
 # The extras of the validation section's runs, so that the default model's runs are shared.
@@ -65,6 +67,14 @@ def _family(ctx: Context, case: str, spacings, scheme: str, extra=()) -> list:
         for s in specs:
             s.label += f"_{scheme}"
     return specs
+
+
+def _spacings(ctx: Context, spacings, scheme: str) -> list:
+    """The family's spacings for ``scheme``: the models after the first stop at --others-finest."""
+    floor = float(ctx.args.others_finest) * 1e-3
+    if scheme == _schemes(ctx)[0] or floor <= 0:
+        return list(spacings)
+    return [s for s in spacings if s >= floor * (1 - 1e-9)]
 
 
 def _ok(s: dict) -> bool:
@@ -97,6 +107,7 @@ def _family_study(ctx: Context, case: str, spacings, scheme: str, key: str, t_at
                   exp_error, extra=()):
     """Run one family; returns (rows, study, curves, work-precision points)."""
     rows, runs, curves, wp = [], [], [], []
+    spacings = _spacings(ctx, spacings, scheme)
     for sp, (spec, s, pr) in zip(spacings, ctx.run_all(_family(ctx, case, spacings, scheme, extra))):
         if pr is None:
             continue

@@ -158,7 +158,7 @@ def test_safeguard_sweeps_particles_ahead_of_a_fast_wall():
 
 
 # ---------------------------------------------------------------------------- fluid and walls
-def _water(c0: float, dx: float, fluid_extra: str = "") -> str:
+def _water(c0: float, dx: float) -> str:
     """The [run], [gravity] and [fluid] sections of the scenes below (they are stepped by hand:
     end_time is not used)."""
     return f"""
@@ -169,7 +169,7 @@ g = [0.0, -9.81]
 [fluid]
 sound_speed = {c0}
 spacing = {dx}
-{fluid_extra}"""
+"""
 
 
 TANK = _water(10.0, 0.005) + """
@@ -395,7 +395,8 @@ def test_sloshing_after_a_push_has_the_linear_period():
     modes 1 and 3 are fitted together (damped cosines over t > 0.3 s; mode 3 has 0.4 of mode 1's
     amplitude there).  Measured with the default fluid model: -2.50 % (one cosine alone: -2.76 %);
     the paper's: -1.82 % (-1.50 %).  The issue asks 2 %; this fluid model at 20 particles per
-    depth gives the mode 2-2.5 % too high a frequency (c0 = 20 and 40 m/s alike; the paper's
+    depth gives the mode 2-2.5 % too high a frequency (-2.27 % at 40 per depth; c0 = 20 and
+    40 m/s alike; the paper's
     alpha = 1 damps it and lengthens the period by ~0.9 %), a free-surface error of the fluid
     model, not of the moving walls: tolerance 3 %.  The fitted amplitude at the end of the push
     is the linear response of mode 1 (the modal equation of a tank in surge, in the tank's frame
@@ -444,19 +445,17 @@ def test_piston_wavemaker_height_follows_biesel():
     the wave height two depths from the paddle (where the evanescent modes are below 1 %),
     as the first harmonic of the water level over the periods before the reflection from the
     flume's end returns, against Biesel's H / S = 2 (cosh 2kh - 1) / (sinh 2kh + 2kh) = 0.9818
-    (Dean & Dalrymple 1991, Sec. 6.2), within 10 % (the issue's bound; measured -3.4 %; at 20
-    particles per depth -6.9 %, with c0 = 14 m/s -9.8 %: the SPH free surface's dispersion
-    error, see the sloshing test).  alpha = 0.02: with the default alpha = 1 (nu = alpha c0 h / 8)
-    these waves lose ~25 % of their height in the first wavelength; 15 particles per depth,
-    c0 = 7 m/s = 10 sqrt(g h).  Planted bug: images that ignore the paddle's velocity: the
-    run blows up."""
+    (Dean & Dalrymple 1991, Sec. 6.2), within 10 % (the issue's bound; measured with the default
+    fluid model -4.4 %, with alpha = 0.02 instead of 0.01 -3.5 %; the SPH free surface's
+    dispersion error, see the sloshing test).  The paper's alpha = 1 (nu = alpha c0 h / 8) takes
+    26 % of the height (-26.1 %).  15 particles per depth, c0 = 7 m/s = 10 sqrt(g h).  Planted
+    bug: images that ignore the paddle's velocity: the run blows up."""
     h, S = 0.05, 0.006
     k = 1.0 / h
     omega = math.sqrt(9.81 * k * math.tanh(k * h))
     f = omega / (2 * math.pi)
     biesel = 2 * (math.cosh(2 * k * h) - 1) / (math.sinh(2 * k * h) + 2 * k * h)
-    F, _ = _fluid(_water(7.0, h / 15, "viscosity = { alpha = 0.02, beta = 0.0 }")
-                  + WAVEMAKER.format(a=S / 2, f=f))
+    F, _ = _fluid(_water(7.0, h / 15) + WAVEMAKER.format(a=S / 2, f=f))
     xp = 2 * h
     dt = F.stable_dt(0.2)
     ts, level = [], []

@@ -9,17 +9,16 @@ the thread count).  Convergence studies are in ``python -m fsi.report``, not her
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
 from fsi.case import FLUID_SCHEMES, Block, FluidConfig, Wall
 from fsi.sph.equations import tait_pressure_np
 from fsi.sph.solver import FluidSolver
+from test_sph import DAM_A, dam_break_front, dam_break_misses
 
 G = 9.81
 RHO0 = 1000.0
-REFERENCE = Path(__file__).resolve().parents[1] / "validation"
 
 
 def fluid(dx, blocks, c0=20.0, scheme="delta_sph", **over):
@@ -201,28 +200,6 @@ def test_default_model_dam_break_surge_front():
     front has converged: measured mean +14.7 % ahead of the single data sets at a/40, +14.0 % at
     a/20; at most 14.1 % above the band's upper edge, nowhere below its lower edge.
     Tolerance: 0.92 x the band's lower edge <= Z_sim <= 1.20 x its upper edge."""
-    a = 0.1
-    dx = a / 40
-    F = FluidSolver(fluid(dx, [((0.0, 0.0), (a, 2 * a))]), tank(5 * a, 3 * a), (0.0, -G), None, threads=1)
-    dt = F.stable_dt(0.25)
-    scale = math.sqrt(2 * G / a)
-    T, Z = [0.0], [1.0]
-    t = 0.0
-    while t * scale < 3.05:
-        F.step(dt)
-        t += dt
-        if F.steps % 10 == 0:
-            T.append(t * scale)
-            Z.append(F.surge_front() / a)
-    sets = {f.stem: np.loadtxt(f, delimiter=",", skiprows=1)
-            for f in sorted((REFERENCE / "dam_break").glob("exp_*surge_front*.csv"))}
-    assert len(sets) == 3, sorted(sets)
-    curves = [(np.concatenate([[0.0], d[:, 0]]), np.concatenate([[1.0], d[:, 1]])) for d in sets.values()]
-    bad = []
-    for name, d in sets.items():
-        for tk, zk in d[(d[:, 0] > 0) & (d[:, 0] <= 3.0)]:
-            zs = float(np.interp(tk, T, Z))
-            band = [np.interp(tk, ct, cz) for ct, cz in curves if ct[-1] >= tk]
-            if not 0.92 * min(band) <= zs <= 1.20 * max(band):
-                bad.append(f"{name} T={tk:.3f} Z_exp={zk:.3f} Z_sim={zs:.3f} band=[{min(band):.3f}, {max(band):.3f}]")
+    T, Z = dam_break_front(fluid(DAM_A / 40, [((0.0, 0.0), (DAM_A, 2 * DAM_A))]))
+    bad = dam_break_misses(T, Z, 0.92, 1.20)
     assert not bad, "surge front outside the tolerance:\n" + "\n".join(bad)

@@ -218,12 +218,42 @@ def test_hydrostatic_tank():
 
 
 # ---------------------------------------------------------------- dam break
-def _reference_sets():
-    sets = {}
-    for f in sorted((REFERENCE / "dam_break").glob("exp_*surge_front*.csv")):
-        d = np.loadtxt(f, delimiter=",", skiprows=1)
-        sets[f.stem] = d
-    return sets
+DAM_A = 0.1                     # the column's width a [m]; 2a high, in a tank 5a long
+
+
+def dam_break_front(cfg: FluidConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The dam break of cfg (its blocks: the column) to T = t sqrt(2g/a) = 3.05: (T, Z), the
+    surge front Z = z/a, z = the largest x + dx/2 (FluidSolver.surge_front), (0, 1) first."""
+    a = DAM_A
+    F = FluidSolver(cfg, tank(5 * a, 3 * a), (0.0, -G), None, threads=1)
+    dt = F.stable_dt(0.25)
+    scale = math.sqrt(2 * G / a)
+    T, Z = [0.0], [1.0]
+    while F.t * scale < 3.05:
+        F.step(dt)
+        if F.steps % 10 == 0:
+            T.append(F.t * scale)
+            Z.append(F.surge_front() / a)
+    return np.array(T), np.array(Z)
+
+
+def dam_break_misses(T, Z, lo: float, hi: float) -> list[str]:
+    """The experimental points (0 < T <= 3) of Martin & Moyce 1952 (a = 2.25 in, 1.125 in) and
+    Koshizuka & Oka 1996 (validation/dam_break) where Z(T) lies outside lo x the lowest and
+    hi x the highest of the three experiments at that T (each interpolated within its own
+    range, (0, 1) added to each); one line each."""
+    sets = {f.stem: np.loadtxt(f, delimiter=",", skiprows=1)
+            for f in sorted((REFERENCE / "dam_break").glob("exp_*surge_front*.csv"))}
+    assert len(sets) == 3, sorted(sets)
+    curves = [(np.concatenate([[0.0], d[:, 0]]), np.concatenate([[1.0], d[:, 1]])) for d in sets.values()]
+    bad = []
+    for name, d in sets.items():
+        for tk, zk in d[(d[:, 0] > 0) & (d[:, 0] <= 3.0)]:
+            zs = float(np.interp(tk, T, Z))
+            band = [np.interp(tk, ct, cz) for ct, cz in curves if ct[-1] >= tk]
+            if not lo * min(band) <= zs <= hi * max(band):
+                bad.append(f"{name} T={tk:.3f} Z_exp={zk:.3f} Z_sim={zs:.3f} band=[{min(band):.3f}, {max(band):.3f}]")
+    return bad
 
 
 def test_dam_break_surge_front():
@@ -239,37 +269,9 @@ def test_dam_break_surge_front():
     most 12.8 %).  Not a converged number: free-slip inviscid WCSPH runs ahead of the
     experiments (their gate release delays the start), more so as dx (and with it the
     artificial viscosity alpha c0 h) shrinks: a/80 gives +9 % on average."""
-    a = 0.1
-    dx = a / 40
-    F = FluidSolver(fluid(dx, [((0.0, 0.0), (a, 2 * a))]), tank(5 * a, 3 * a), (0.0, -G), None, threads=1)
-    dt = F.stable_dt(0.25)
-    scale = math.sqrt(2 * G / a)
-    T, Z = [0.0], [1.0]
-    t = 0.0
-    while t * scale < 3.05:
-        F.step(dt)
-        t += dt
-        if F.steps % 10 == 0:
-            T.append(t * scale)
-            Z.append((F.x[:, 0].max() + 0.5 * dx) / a)
-    T, Z = np.array(T), np.array(Z)
-    sets = _reference_sets()
-    assert len(sets) == 3, sorted(sets)
-    curves = {k: (np.concatenate([[0.0], d[:, 0]]), np.concatenate([[1.0], d[:, 1]])) for k, d in sets.items()}
-    rows, bad = [], []
-    for name, d in sets.items():
-        for tk, zk in d[(d[:, 0] > 0) & (d[:, 0] <= 3.0)]:
-            zs = float(np.interp(tk, T, Z))
-            band = [np.interp(tk, ct, cz) for ct, cz in curves.values() if ct[-1] >= tk]
-            lo, hi = 0.92 * min(band), 1.08 * max(band)
-            ok = lo <= zs <= hi
-            rows.append(f"{name:48s} T={tk:5.3f} Z_exp={zk:5.3f} Z_sim={zs:5.3f} "
-                        f"err={100 * (zs - zk) / zk:+6.1f}%  band=[{lo:5.3f}, {hi:5.3f}] {'ok' if ok else 'FAIL'}")
-            if not ok:
-                bad.append(rows[-1])
-    table = "\n".join(rows)
-    print(table)
-    assert not bad, "surge front outside the experimental band:\n" + table
+    T, Z = dam_break_front(fluid(DAM_A / 40, [((0.0, 0.0), (DAM_A, 2 * DAM_A))]))
+    bad = dam_break_misses(T, Z, 0.92, 1.08)
+    assert not bad, "surge front outside the experimental band:\n" + "\n".join(bad)
 
 
 # ---------------------------------------------------------------- walls

@@ -117,7 +117,7 @@ def main() -> int:
             failed = next((ln for ln in r.stdout.splitlines() if ln.startswith("FAILED")), r.stdout.strip()[-120:])
         count.setdefault(rel, {}).setdefault(kind, 0)
         count[rel][kind] += 1
-        line = f"{mid:4s} {kind:8s} {secs:6.0f} s  {rel}: {(new.strip().splitlines() or ["(deleted)"])[-1][:60]!r}  <- {failed}"
+        line = f"{mid:4s} {kind:8s} {secs:6.0f} s  {rel}: {(new.strip().splitlines() or ['(deleted)'])[-1][:60]!r}  <- {failed}"
         print(line, flush=True)
         lines.append(line)
     head = [f"{rel}: " + ", ".join(f"{k} {v}" for k, v in sorted(c.items())) for rel, c in count.items()]

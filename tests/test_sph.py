@@ -106,7 +106,9 @@ def test_xsph_sum_of_a_curved_shear_flow():
     """Eq. 10's sum X_i = sum_j (m_j / rhobar_ij) (v_j - v_i) W_ij (stored without eps) for
     v = (beta (y - c)^2, 0) on a lattice block at rest density: at interior particles the odd
     part cancels, X_x = beta sum over the lattice of y^2 W dx^2 (> 0: towards the neighbours'
-    mean velocity), X_y = 0; to 1e-9 relative."""
+    mean velocity), X_y = 0; to 1e-9 relative.  The next drift moves each particle by
+    dt (v + dt/2 a + eps X) (integrate.kick_drift_one, X of the previous evaluation): checked to
+    1e-3 of the XSPH part (whose sign alone changes it by 2; measured to round-off)."""
     dx, beta = 0.01, 40.0
     F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.2, 0.2))]), [], (0.0, 0.0), None, threads=1)
     F.v[:, 0] = beta * (F.x[:, 1] - 0.1) ** 2
@@ -120,6 +122,13 @@ def test_xsph_sum_of_a_curved_shear_flow():
     assert inner.sum() >= 100 and M2 > 0
     np.testing.assert_allclose(F.xs[inner, 0], beta * M2, rtol=1e-9)
     assert np.all(np.abs(F.xs[inner, 1]) < 1e-12 * beta * M2)
+    dt = 1e-4
+    x0, v0, a0, X0 = F.x.copy(), F.v.copy(), F.a.copy(), F.xs.copy()
+    F.step(dt)
+    moved = F.x - x0                   # no re-sort in the second step: the same order
+    expect = dt * (v0 + 0.5 * dt * a0 + F.eps * X0)
+    xsph = dt * F.eps * beta * M2
+    assert np.all(np.abs(moved[inner] - expect[inner]) < 1e-3 * xsph), np.abs(moved - expect)[inner].max() / xsph
 
 
 def test_initial_state_hydrostatic_and_lattice():

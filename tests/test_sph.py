@@ -318,13 +318,24 @@ def test_particle_into_corner_turned_back():
 
 def test_time_step_limits_and_warning():
     """stable_dt is the smallest of the acoustic (cfl h / (c0 + |v|max)), viscous (h / (alpha c0))
-    and body-force (0.25 sqrt(h / |a|max)) limits; a step above stable_dt(0.5) is warned about
-    with both values in the message."""
+    and body-force (0.25 sqrt(h / |a|max)) limits, each checked on its own to round-off in a
+    moving state (planted: 0.5 for 0.25, or |v| left out: fail); a step above stable_dt(0.5) is
+    warned about with both values in the message."""
     dx = 0.01
     F = FluidSolver(fluid(dx, [((0.0, 0.0), (0.1, 0.1))], c0=20.0), tank(0.1, 0.2), (0.0, -G), None,
                     threads=1)
     h = 1.3 * dx
     assert math.isclose(F.stable_dt(0.2), min(0.2 * h / 20.0, h / 20.0, 0.25 * math.sqrt(h / G)), rel_tol=1e-3)
+    # each limit on its own, in a moving state (|v|max = 5 m/s, |a|max = 1e4 m/s^2): Monaghan's
+    # acoustic and body-force limits with their constants, the viscous one of alpha = 1
+    v0, a0 = F.v.copy(), F.a.copy()
+    F.v[0] = (3.0, 4.0)
+    F.a[0] = (0.0, 1.0e4)
+    parts = F.stable_dt_parts(0.2)
+    assert math.isclose(parts["acoustic"], 0.2 * h / (20.0 + 5.0), rel_tol=1e-12)
+    assert math.isclose(parts["body_force"], 0.25 * math.sqrt(h / 1.0e4), rel_tol=1e-12)
+    assert math.isclose(parts["viscous"], h / 20.0, rel_tol=1e-12)
+    F.v[:], F.a[:] = v0, a0
     big = 2.0 * F.stable_dt(0.5)
     with pytest.warns(RuntimeWarning, match=r"dt = .* exceeds the stable step"):
         F.step(big)

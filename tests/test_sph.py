@@ -344,7 +344,8 @@ def test_time_step_limits_and_warning():
 def test_safeguard_reflects_crossings():
     """walls.safeguard on paths that cross an inclined wall, hit a corner exactly, or jump
     through two walls at once: every end point is on the fluid side, at least dmin from the
-    wall, and (a path reflected once) the velocity reflected specularly, to round-off."""
+    wall (also a path that crosses by only dmin / 2: its mirror image is pushed out to dmin), and
+    (a path reflected once) the velocity reflected specularly, to round-off."""
     walls = [Wall([(0.0, 1.0), (0.0, 0.0), (1.0, 0.5), (1.0, 1.0)])]   # inclined floor, two sides
     seg, adj = wallmod.segments(walls)
     rng = np.random.default_rng(1)
@@ -355,6 +356,7 @@ def test_safeguard_reflects_crossings():
     x = xold + step
     v = step / 1e-3
     x[0] = [-0.1, -0.05]; xold[0] = [0.1, 0.1]; v[0] = [-1.0, -1.0]    # through the corner
+    x[1] = [-0.5e-6, 0.6]; xold[1] = [0.1, 0.6]; v[1] = [-100.0, 0.0]   # across by dmin / 2
     wallmod.safeguard(xold, x, v, seg, 1e-6)
     dmin = 1e-6 * 0.999
     assert np.all(x[:, 0] >= dmin) and np.all(x[:, 0] <= 1.0 - dmin)

@@ -82,12 +82,13 @@ def _given_step(case: Case, fluid, structure, warn: bool) -> float:
     the higher of its first two modes, at most run.output_every."""
     run = case.run
     if fluid is not None:
-        stable = fluid.stable_dt(run.cfl)
         if run.dt is None:
-            return stable
+            return fluid.stable_dt(run.cfl)
+        stable = fluid.stable_dt(fluid.warn_cfl)
         if run.dt > stable * (1 + 1e-9) and warn:
             warnings.warn(f"run.dt = {run.dt:.4g} s is above the stable step {stable:.4g} s "
-                          f"(CFL {run.cfl}); the run may blow up", stacklevel=3)
+                          f"(CFL {fluid.warn_cfl} of fluid.integrator = {fluid.integrator!r}); "
+                          "the run may blow up", stacklevel=3)
         return run.dt
     if run.dt is not None:
         return run.dt

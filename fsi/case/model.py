@@ -41,13 +41,14 @@ class Block:
 # fluid.scheme: the defaults of the fluid model's keys, by the case's key names (a key given
 # in the case wins).  "paper": the paper's Eq. 5-11 (alpha = 1, beta = 0.2, no density
 # diffusion, no laminar viscosity, the leap-frog).  "delta_sph": density diffusion (Fourtakas et
-# al. 2019, delta = 0.1) with a small artificial viscosity and water's kinematic viscosity; why
-# these values: README, Choices.
+# al. 2019, delta = 0.1) with a small artificial viscosity, water's kinematic viscosity and the
+# Stormer-Verlet integrator (symplectic for the acoustics: fsi.sph.integrate); why these values:
+# README, Choices.
 FLUID_SCHEMES = {
     "paper": {"alpha": 1.0, "beta": 0.2, "delta": 0.0, "form": "fourtakas", "laminar_viscosity": 0.0,
               "wall_pressure": "mirror", "integrator": "leapfrog"},
     "delta_sph": {"alpha": 0.01, "beta": 0.0, "delta": 0.1, "form": "fourtakas", "laminar_viscosity": 1.0e-6,
-                  "wall_pressure": "hydrostatic", "integrator": "leapfrog"},
+                  "wall_pressure": "hydrostatic", "integrator": "verlet"},
 }
 DEFAULT_SCHEME = "delta_sph"       # fluid.scheme when the case names none
 _DEFAULT = FLUID_SCHEMES[DEFAULT_SCHEME]

@@ -149,8 +149,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
 }
 
 # run.cfl absent: the Courant number c0 dt/h of the automatic step, by fluid.integrator
-# (fsi.sph.integrate; kept here because fsi.case imports no numba)
-INTEGRATOR_CFL = {"leapfrog": 0.2, "verlet": 0.2}
+# (fsi.sph.integrate; kept here because fsi.case imports no numba).  Each with a margin of 1.5-2
+# under the largest it held on every case of cases/ (scripts/courant_sweep.py at 4 mm: the
+# leap-frog blows up at 0.45 on the elastic obstacle, the verlet holds 0.6 there and blows up
+# at 0.675; README, Numerical methods)
+INTEGRATOR_CFL = {"leapfrog": 0.2, "verlet": 0.4}
 
 TOP_LEVEL = ("run", "gravity", "fluid", "wall", "structure", "coupling", "probe")
 EDGES = ("left", "right", "top", "bottom")   # the sides of the rectangle (and of any mesh's bounding box)

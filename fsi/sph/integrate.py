@@ -120,6 +120,10 @@ def final_kick_one(i, vh, rhoh, a_x, a_y, d_r, s_x, s_y, gx, gy, dt, rho0, b, ga
 
 
 INTEGRATORS = ("leapfrog", "verlet")      # fluid.integrator (the case's run.cfl default: fsi.case)
+# the Courant number of stable_dt above which a step is warned of (in the run, and a given run.dt
+# at the start): the leap-frog's Monaghan bound; the verlet's largest that held on every case of
+# cases/ at 4 mm (scripts/courant_sweep.py; README, Numerical methods)
+WARN_CFL = {"leapfrog": 0.5, "verlet": 0.6}
 
 
 def stable_dt_parts(h, c0, alpha, vmax, amax, cfl, nu=0.0, delta=0.0):

@@ -72,7 +72,6 @@ class FluidSolver(FluidProbes):
     """
 
     resort_every = 10          # steps between re-sorts of the owned arrays in cell order
-    warn_cfl = 0.5             # in-run check: warn when dt exceeds stable_dt(warn_cfl)
     check_every = 20           # steps between in-run time-step checks
 
     def __init__(self, fluid, walls, gravity, comm=None, threads=0):
@@ -136,6 +135,7 @@ class FluidSolver(FluidProbes):
         if self.integrator not in integrate.INTEGRATORS:
             raise ValueError(f"fluid integrator {self.integrator!r}: expected one of {integrate.INTEGRATORS}")
         self.verlet = self.integrator == "verlet"
+        self.warn_cfl = integrate.WARN_CFL[self.integrator]   # warn when dt exceeds stable_dt(warn_cfl)
 
     def _initial_particles(self, fluid) -> None:
         """The blocks' lattice at rest under hydrostatic pressure, this rank's slab of it."""

@@ -31,8 +31,8 @@ def stability_specs(ctx: Context, spacing: float, end_time: float) -> list[tuple
                                                 "wall.0.points=[[0.0, 0.7], [0.0, 0.0], [0.5, 0.0], [0.5, 0.7]]",
                                                 "wall.1.points=[[0.1, 0.079], [0.1, 0.7]]", "fluid.sound_speed=60.0"]))
     dt_cfl = cfl_step("antoci_gate", spacing)
-    variants.append((f"dt = 1x CFL step ({dt_cfl:.3g} s)", [f"run.dt={dt_cfl:.6g}"]))
-    variants.append((f"dt = 2x CFL step ({2 * dt_cfl:.3g} s)", [f"run.dt={2 * dt_cfl:.6g}"]))
+    for k in (1, 1.5, 2):
+        variants.append((f"dt = {k:g}x CFL step ({k * dt_cfl:.3g} s)", [f"run.dt={k * dt_cfl:.6g}"]))
     variants += [("Q1 elements", ["structure.geometry.degree=1"]), ("Q2 elements", ["structure.geometry.degree=2"])]
     variants += [("Newmark", ["structure.integrator='newmark'"]), ("Wilson-theta", ["structure.integrator='wilson'"])]
     out = []

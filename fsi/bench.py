@@ -18,11 +18,25 @@ per step, and simulated time per wall second at each one's Courant number).
     python -m fsi.bench sph [--spacings 0.001 0.0005] [--steps 100] [--repeats 5] [--no-mpi]
                             [--scheme S] [--compare-schemes paper,delta_sph]
                             [--compare-integrators leapfrog:0.2,verlet:0.46]
+
+``python -m fsi.bench fluid-alone``: the fluid of cases/antoci_gate.toml with the gate as a rigid
+wall (its upstream face), the default fluid model, run to ``--end-time`` on ``--ranks`` MPI
+ranks of one thread with each integrator at its own step (``--integrators
+leapfrog:1e-5,verlet:2e-5`` at 1 mm: each one's step on the gate), the integrators alternating
+(A B A B) ``--repeats`` times.  Printed: each run's wall time of the steps (set-up apart), its
+steps, whether it stayed finite and bounded, and the speed-up of each over the first.
+
+    python -m fsi.bench fluid-alone [--spacing 0.001] [--end-time 0.4] [--ranks 2] [--repeats 1]
+                                    [--integrators leapfrog:1e-5,verlet:2e-5] [--gate rigid|open]
+
+(``--gate open``: no gate, the column collapses into the tank; the leap-frog's step at 2e-5 s
+blows up at the jet's front there.)
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -150,6 +164,73 @@ def bench_mpi(spacing, steps, repeats, scheme=None):
     return json.loads(lines[-1][7:])["rates"]
 
 
+def _gate_fluid(spacing, comm, integrator, gate="rigid"):
+    """The fluid of cases/antoci_gate.toml at ``spacing``, the gate's upstream face a rigid wall
+    (``gate = "rigid"``: the water stays in its reservoir) or no gate (``"open"``: the column
+    collapses into the tank, its jet along the floor)."""
+    from fsi.case import Wall, load
+    from fsi.sph.solver import FluidSolver
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    c = load(os.path.join(repo, "cases", "antoci_gate.toml"), [f"fluid.spacing={spacing}"])
+    (x0, y0), (_, y1) = c.structure.geometry.lower, c.structure.geometry.upper
+    c.fluid.integrator = integrator
+    walls = list(c.walls) + ([Wall([(x0, y0), (x0, y1)])] if gate == "rigid" else [])
+    return FluidSolver(c.fluid, walls, c.gravity, comm, threads=1)
+
+
+def fluid_alone_worker(spacing, end_time, integrator, dt, gate):
+    """Run under mpirun: the gate's fluid to ``end_time`` at ``dt``; rank 0 prints JSON."""
+    from mpi4py import MPI
+    from fsi.sph.integrate import max_norm
+    comm = MPI.COMM_WORLD
+    F = _gate_fluid(spacing, comm, integrator, gate)
+    n = int(math.ceil(end_time / dt - 1e-9))
+    wall = _time_block(F, n, dt, comm)
+    vmax = comm.allreduce(max_norm(F.v), op=MPI.MAX)
+    finite = comm.allreduce(bool(np.isfinite(F.x).all() and np.isfinite(F.rho).all()), op=MPI.LAND)
+    if comm.Get_rank() == 0:
+        print("RESULT " + json.dumps(dict(wall=wall, steps=n, t=F.t, vmax=vmax, finite=finite,
+                                          c0=F.c0, h=F.h, n=F.n_global)))
+
+
+def main_fluid_alone(args):
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = repo + os.pathsep + env.get("PYTHONPATH", "")
+    steps = {}
+    for item in args.integrators.split(","):
+        name, dt = item.split(":")
+        steps[name] = float(dt)
+    print(f"the Antoci fluid alone (gate: {args.gate}), spacing {args.spacing:g} m, to t = {args.end_time:g} s, "
+          f"{args.ranks} ranks x 1 thread, default fluid model; each integrator at its own step, "
+          f"alternating, {args.repeats} repeat(s)", flush=True)
+    walls = {k: [] for k in steps}
+    for rep in range(args.repeats):
+        for name, dt in steps.items():
+            cmd = ["mpirun", "-n", str(args.ranks), "--oversubscribe", sys.executable, "-m", "fsi.bench",
+                   "fluid-alone-worker", "--spacing", repr(args.spacing), "--end-time", repr(args.end_time),
+                   "--integrator", name, "--dt", repr(dt), "--gate", args.gate]
+            r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+            lines = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
+            if r.returncode != 0 or not lines:
+                print(f"  {name}: failed (exit {r.returncode}): {r.stderr.strip().splitlines()[-1:]}", flush=True)
+                continue
+            res = json.loads(lines[-1][7:])
+            walls[name].append(res["wall"])
+            ok = res["finite"] and res["vmax"] < res["c0"]
+            print(f"  repeat {rep + 1}: {name:9s} dt {dt:.3g} s (Courant {res['c0'] * dt / res['h']:.2f}), "
+                  f"{res['steps']} steps, {res['n']} particles: {res['wall']:.1f} s "
+                  f"({res['wall'] / res['steps'] * 1e3:.2f} ms/step), max |v| {res['vmax']:.2f} m/s, "
+                  f"{'ok' if ok else 'NOT ok'}", flush=True)
+    base = next(iter(steps))
+    if walls[base]:
+        for name, w in walls.items():
+            if w:
+                print(f"{name}: median wall {np.median(w):.1f} s, {np.median(walls[base]) / np.median(w):.2f}x "
+                      f"faster than {base}", flush=True)
+
+
 def _fmt(r):
     r = np.asarray(r) / 1e6
     return f"{np.median(r):6.2f} ({r.min():.2f}-{r.max():.2f})"
@@ -214,6 +295,21 @@ def main(argv=None):
                    help="fluid models timed side by side on 1 thread ('' for none)")
     s.add_argument("--compare-integrators", default="",
                    help="NAME:COURANT,... timed side by side (e.g. leapfrog:0.2,verlet:0.46)")
+    f = sub.add_parser("fluid-alone", help="the Antoci fluid with a rigid gate: the integrators at their steps")
+    f.add_argument("--spacing", type=float, default=0.001)
+    f.add_argument("--end-time", type=float, default=0.4)
+    f.add_argument("--ranks", type=int, default=2)
+    f.add_argument("--repeats", type=int, default=1)
+    f.add_argument("--integrators", default="leapfrog:1e-5,verlet:2e-5",
+                   help="NAME:DT,... (the first is the baseline of the speed-ups)")
+    f.add_argument("--gate", choices=("rigid", "open"), default="rigid",
+                   help="the gate a rigid wall (the issue's benchmark) or none (the column collapses)")
+    fw = sub.add_parser("fluid-alone-worker", help=argparse.SUPPRESS)
+    fw.add_argument("--spacing", type=float, required=True)
+    fw.add_argument("--end-time", type=float, required=True)
+    fw.add_argument("--integrator", required=True)
+    fw.add_argument("--dt", type=float, required=True)
+    fw.add_argument("--gate", default="rigid")
     w = sub.add_parser("sph-worker", help=argparse.SUPPRESS)
     w.add_argument("--spacing", type=float, required=True)
     w.add_argument("--steps", type=int, required=True)
@@ -226,6 +322,10 @@ def main(argv=None):
                 p.error(f"--spacings {dx:g}: expected a spacing in metres in (0, 0.01] "
                         "(the column is 0.1 m wide; 1 mm is 0.001)")
         main_sph(a)
+    elif a.what == "fluid-alone":
+        main_fluid_alone(a)
+    elif a.what == "fluid-alone-worker":
+        fluid_alone_worker(a.spacing, a.end_time, a.integrator, a.dt, a.gate)
     else:
         worker(a.spacing, a.steps, a.repeats, scheme=a.scheme)
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fsi.plumbing import allreduce
+
 
 class Slabs:
     def __init__(self, comm, halo_width: float, rebalance_every: int = 50):
@@ -50,8 +52,8 @@ class Slabs:
         comm.Allgather(n_loc, counts)
         if counts.max() <= 1.05 * counts.mean():
             return False
-        lo = comm.allreduce(float(x.min()) if x.size else np.inf, op=_op("min"))
-        hi = comm.allreduce(float(x.max()) if x.size else -np.inf, op=_op("max"))
+        lo = allreduce(comm, float(x.min()) if x.size else np.inf, "min")
+        hi = allreduce(comm, float(x.max()) if x.size else -np.inf, "max")
         nb = nbins_per_rank * self.size
         hist = np.histogram(x, bins=nb, range=(lo, hi + 1e-12 * max(1.0, abs(hi))))[0].astype(np.int64)
         tot = np.empty_like(hist)
@@ -88,7 +90,7 @@ class Slabs:
             return cols, False
         own = self.owner(cols[:, 0])
         leave = own != self.rank
-        nleave = self.comm.allreduce(int(leave.sum()))
+        nleave = allreduce(self.comm, int(leave.sum()), "sum")
         if nleave == 0:
             return cols, False
         recv = self._alltoallv(cols[leave], own[leave], cols.shape[1])
@@ -110,8 +112,3 @@ class Slabs:
             dest.append(np.full(sel.size, r, np.int64))
         sel = np.concatenate(rows)
         return self._alltoallv(cols[sel], np.concatenate(dest), cols.shape[1])
-
-
-def _op(name):
-    from mpi4py import MPI
-    return {"min": MPI.MIN, "max": MPI.MAX, "sum": MPI.SUM}[name]

@@ -9,6 +9,7 @@ import os
 
 import numpy as np
 
+from fsi.plumbing import allreduce
 from fsi.sph import frames, rates
 from fsi.sph.kernel import w_values
 
@@ -16,19 +17,13 @@ from fsi.sph.kernel import w_values
 class FluidProbes:
     """The fluid's probes, diagnostics and frames (mixed into FluidSolver)."""
 
-    def _allreduce(self, val, op):
-        if self.comm is None:
-            return val
-        from mpi4py import MPI
-        return self.comm.allreduce(val, op={"max": MPI.MAX, "sum": MPI.SUM, "min": MPI.MIN}[op])
-
     def water_level(self, x0: float) -> float:
         """Free-surface height at x0: the highest particle centre within |x - x0| < h, plus
         dx/2 (the particle's half cell: a column of k particles on a floor at 0 reads k dx).
         NaN where no particle is in that column (dry)."""
         sel = np.abs(self.x[:, 0] - x0) < self.h
         top = float(self.x[sel, 1].max()) if sel.any() else -math.inf
-        top = self._allreduce(top, "max")
+        top = allreduce(self.comm, top, "max")
         return top + 0.5 * self.dx if math.isfinite(top) else math.nan
 
     def pressure_at(self, point) -> float:
@@ -41,14 +36,14 @@ class FluidProbes:
         sel = r < 2.0 * self.h
         w = w_values(np.ascontiguousarray(r[sel]), self.h)
         vol = self.mass / self.rho[sel]
-        num = self._allreduce(float(np.sum(vol * w * self.p[sel])), "sum")
-        den = self._allreduce(float(np.sum(vol * w)), "sum")
+        num = allreduce(self.comm, float(np.sum(vol * w * self.p[sel])), "sum")
+        den = allreduce(self.comm, float(np.sum(vol * w)), "sum")
         return num / den if den > 0.0 else 0.0
 
     def surge_front(self) -> float:
         """The front of a surge along +x: the largest particle x plus dx/2 (a column of k
         particles from a wall at 0 reads k dx at rest; the dam break's z of Martin & Moyce)."""
-        return self._allreduce(float(self.x[:, 0].max()) if self.x.shape[0] else -math.inf, "max") + 0.5 * self.dx
+        return allreduce(self.comm, float(self.x[:, 0].max()) if self.x.shape[0] else -math.inf, "max") + 0.5 * self.dx
 
     def probe(self, probe) -> float:
         """"water_level" at probe.point[0], "pressure" at probe.point, "surge_front"
@@ -63,7 +58,7 @@ class FluidProbes:
 
     # ------------------------------------------------------------------ diagnostics
     def kinetic_energy(self) -> float:
-        return self._allreduce(0.5 * self.mass * float(np.sum(self.v ** 2)), "sum")
+        return allreduce(self.comm, 0.5 * self.mass * float(np.sum(self.v ** 2)), "sum")
 
     def gather(self, *names):
         """Global arrays (concatenated in rank order) of the named fields, on every rank."""
@@ -80,7 +75,7 @@ class FluidProbes:
         particle, at the last evaluation."""
         S = self._sources()
         cnt = rates.count_neighbours(S[0], S[1], S[7], self._start, *self._grid.params(), self.h)
-        tot = self._allreduce(float(cnt.sum()), "sum")
+        tot = allreduce(self.comm, float(cnt.sum()), "sum")
         return tot / self.n_global
 
     # ------------------------------------------------------------------ output

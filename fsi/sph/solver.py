@@ -23,6 +23,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from fsi.motion import wall_points
+from fsi.plumbing import allreduce
 from fsi.sph import decomposition, integrate, neighbours, parallel, pipeline, rates, walls as wallmod
 from fsi.sph.equations import tait_b, tait_density_np, tait_pressure_np
 from fsi.sph.probes import FluidProbes
@@ -324,7 +325,7 @@ class FluidSolver(FluidProbes):
         x0, y0 = pts.min(axis=0) - 2.0 * self.h
         x1 = pts[:, 0].max() + 2.0 * self.h
         out = int(np.count_nonzero((self.x[:, 0] < x0) | (self.x[:, 0] > x1) | (self.x[:, 1] < y0)))
-        out = int(self._allreduce(out, "sum"))
+        out = int(allreduce(self.comm, out, "sum"))
         if out:
             self._fluid_outside_warned = True
             if self.rank == 0:
@@ -363,10 +364,7 @@ class FluidSolver(FluidProbes):
     def stable_dt_parts(self, cfl: float) -> dict:
         vmax = integrate.max_norm(self.v)
         amax = integrate.max_norm(self.a)
-        if self.comm is not None:
-            from mpi4py import MPI
-            vmax = self.comm.allreduce(vmax, op=MPI.MAX)
-            amax = self.comm.allreduce(amax, op=MPI.MAX)
+        vmax, amax = allreduce(self.comm, vmax, "max"), allreduce(self.comm, amax, "max")
         return integrate.stable_dt_parts(self.h, self.c0, self.alpha, vmax, amax, cfl, self.nu, self.delta)
 
     def _check_dt(self, dt):

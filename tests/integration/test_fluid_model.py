@@ -148,15 +148,15 @@ def _noisy_box(L, dx, **over):
 
 def test_density_diffusion_damps_acoustic_noise():
     """A 0.05 m box of fluid at rest, no gravity, density noise of 0.05 kg/m^3 per particle,
-    500 steps at Courant 0.23 (the gate cases' step): the acoustic energy (kinetic + Tait
-    internal) must fall.  The one-evaluation leap-frog is Heun's method for the (rho, v) pair
-    (fsi.sph.integrate), which amplifies undamped acoustics (measured without any dissipation:
-    E/E0 = 1.44); the default model's density diffusion removes it.  Measured E/E0: 0.0031
+    500 steps of the leap-frog at Courant 0.23 (its step on the gate cases): the acoustic energy
+    (kinetic + Tait internal) must fall.  The one-evaluation leap-frog is Heun's method for the
+    (rho, v) pair (fsi.sph.integrate), which amplifies undamped acoustics (measured without any
+    dissipation: E/E0 = 1.44); the default model's density diffusion removes it.  Measured E/E0: 0.0031
     with the default model, 0.71 with its alpha = 0.01 alone (delta = 0), 0.046 with the
     paper's alpha = 1.  Tolerance: below 0.01 (3x), and above 0.3 without the diffusion."""
     out = {}
     for delta in (0.1, 0.0):
-        F, energy = _noisy_box(0.05, 0.0025, delta=delta)
+        F, energy = _noisy_box(0.05, 0.0025, delta=delta, integrator="leapfrog")
         e0 = energy()
         dt = 0.23 * F.h / F.c0
         for _ in range(500):

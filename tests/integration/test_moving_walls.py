@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from fsi import case as casemod
+from fsi.case.schema import INTEGRATOR_CFL
 from fsi.errors import CaseError
 from fsi.motion import RigidMotion, Sine, Table
 
@@ -411,7 +412,7 @@ def test_sloshing_after_a_push_has_the_linear_period():
     L, H, U, tp = 0.4, 0.1, 0.05, 0.1
     F, c = _fluid(SLOSH)
     m = c.walls[0].motion
-    dt = F.stable_dt(0.2)
+    dt = F.stable_dt(INTEGRATOR_CFL[F.integrator])      # the automatic step of a case
     ts, level = [], []
     for i in range(int(3.0 / dt)):
         F.step(dt)
@@ -425,8 +426,10 @@ def test_sloshing_after_a_push_has_the_linear_period():
     omega3 = math.sqrt(9.81 * 3 * k * math.tanh(3 * k * H))      # the push excites the odd modes
     w, a, _ = _damped_cosine_fit(ts[sel], level[sel], (omega, omega3), tp)
     period, period_th = 2 * math.pi / w, 2 * math.pi / omega
-    assert abs(period / period_th - 1.0) < 0.03, (period, period_th)
     a_th = 4 * L / math.pi ** 2 * U * omega / 9.81 * 2 * math.sin(omega * tp / 2)
+    print(f"sloshing ({F.integrator}, dt {dt:.3g} s): period {period / period_th - 1.0:+.2%}, "
+          f"amplitude {a / a_th - 1.0:+.1%}")
+    assert abs(period / period_th - 1.0) < 0.03, (period, period_th)
     assert abs(a / a_th - 1.0) < 0.25, (a, a_th)
 
 
@@ -461,7 +464,7 @@ def test_piston_wavemaker_height_follows_biesel():
     biesel = 2 * (math.cosh(2 * k * h) - 1) / (math.sinh(2 * k * h) + 2 * k * h)
     F, _ = _fluid(_water(7.0, h / 15) + WAVEMAKER.format(a=S / 2, f=f))
     xp = 2 * h
-    dt = F.stable_dt(0.2)
+    dt = F.stable_dt(INTEGRATOR_CFL[F.integrator])      # the automatic step of a case
     ts, level = [], []
     for i in range(int(2.5 / dt)):
         F.step(dt)
@@ -475,4 +478,6 @@ def test_piston_wavemaker_height_follows_biesel():
                          np.cos(2 * omega * ts[sel]), np.sin(2 * omega * ts[sel])])
     coef = np.linalg.lstsq(A, level[sel], rcond=None)[0]
     H = 2 * math.hypot(coef[1], coef[2])
+    print(f"wavemaker ({F.integrator}, dt {dt:.3g} s): H/S {H / S:.4f} against Biesel's {biesel:.4f} "
+          f"({H / S / biesel - 1.0:+.1%})")
     assert abs(H / S / biesel - 1.0) < 0.10, (H / S, biesel)

@@ -45,6 +45,12 @@ Choices where the sources leave room:
   local differences (Celik 2008 report an average order for profiles; Phillips & Roy 2014,
   J. Fluids Eng. 136, 121401, find the globally averaged order more reliable than the local
   orders, which scatter and flip sign where the differences cross zero).
+* That local band is never narrower than its own RMS over the curve (the curve's estimated RMS
+  error, ``CurveResult.error_rms``): where the two finest curves cross, their difference is
+  zero while the error is not, and the band would pinch to nothing there.  Measured on the
+  Antoci gate (tip x): the local band of the 4/2/1 mm levels held the 0.5 mm run at 78 % of
+  the output times of 0.02-0.40 s, with the floor at 100 %; the 8/4/2 mm band against a 1 mm
+  run (0.02-0.20 s): 71 % and 99 %.
 """
 from __future__ import annotations
 
@@ -252,18 +258,15 @@ class CurveResult:
     band: np.ndarray | None
     extrapolated: np.ndarray | None
     to_limit: list
-
-    @property
-    def error_rms(self) -> float:
-        """RMS of the band over the curve: the finest level's estimated error, one number."""
-        return rms(self.band) if self.band is not None else math.nan
+    error_rms: float = math.nan    # RMS of the local band Fs |u1 - u2| / (r21^p - 1): the finest
+                                   # level's estimated error, one number (NaN when not converged)
 
 
 def curve(signals: list[np.ndarray], spacings, formal_order: float, min_order: float = MIN_ORDER,
           grid: np.ndarray | None = None) -> CurveResult:
     """The band of the finest of ``signals`` (coarse to fine, on one grid, >= 2 levels): the
     order from the RMS differences of the three finest (module docstring), the band
-    Fs |u1 - u2| / (r21^p - 1) at each time and the Richardson curve."""
+    Fs |u1 - u2| / (r21^p - 1) at each time, floored by its RMS, and the Richardson curve."""
     h = [float(x) for x in spacings]
     diffs = successive_differences(signals)
     orders = [observed_order(d_f, d_c, h[k + 1] / h[k + 2], h[k] / h[k + 1])
@@ -275,14 +278,17 @@ def curve(signals: list[np.ndarray], spacings, formal_order: float, min_order: f
         est = assess(diffs[-1], None, r21, None, formal_order, min_order)
     u1, u2 = signals[-1], signals[-2]
     band = ext = None
+    err = math.nan
     if est.converged:
-        band = error_band(u1, u2, r21, est.order_used, est.safety)
+        local = error_band(u1, u2, r21, est.order_used, est.safety)
+        err = rms(local)
+        band = np.maximum(local, err)                 # never narrower than the RMS error (docstring)
         ext = extrapolate(u1, u2, r21, est.order_used)
         to_limit = [rms(s - ext) for s in signals]
     else:
         to_limit = [rms(s - u1) for s in signals[:-1]] + [math.nan]
     return CurveResult(grid if grid is not None else np.arange(len(u1)), list(signals), diffs, orders, est,
-                       band, ext, to_limit)
+                       band, ext, to_limit, err)
 
 
 def extreme(t: np.ndarray, u: np.ndarray) -> tuple[float, float]:

@@ -28,11 +28,13 @@ def test_plan_scales_what_the_resolution_ties():
     """Antoci gate from 4 mm: the spacing halves, the cells follow the spacing from the case's
     1 mm pairing (4 x 30), rounded half up (the report's 1 x 8 / 2 x 15 / 4 x 30 gate meshes),
     the explicit dt keeps its Courant number; a value given by --set is level 0's."""
+    from fsi.case import load
     from fsi.refine.plan import make_plan
+    dt = load(ANTOCI).run.dt                        # the case's step at its 1 mm
     p = make_plan(ANTOCI, ["fluid.spacing=0.004"], 3, 2.0)
     t = dict(p.table())
-    assert t == {"fluid.spacing": [0.004, 0.002, 0.001], "structure.geometry.cells": [[1, 8], [2, 15], [4, 30]],
-                 "run.dt": [4e-05, 2e-05, 1e-05]}
+    assert t.pop("run.dt") == pytest.approx([4 * dt, 2 * dt, dt], rel=1e-12)
+    assert t == {"fluid.spacing": [0.004, 0.002, 0.001], "structure.geometry.cells": [[1, 8], [2, 15], [4, 30]]}
     p = make_plan(ANTOCI, ["fluid.spacing=0.004", "run.dt=3e-5"], 2, 2.0, keep=["structure.geometry.cells"])
     assert dict(p.table()) == {"fluid.spacing": [0.004, 0.002], "run.dt": [3e-05, 1.5e-05]}
     assert p.kept == ["structure.geometry.cells"]
@@ -173,7 +175,8 @@ def test_two_levels_use_the_formal_order_and_safety_3(tmp_path):
     assert e["method"] == "gci2" and e["safety_factor"] == 3.0 and e["order_used"] == 1.0
     lv = doc["probes"]["tip_x"]["curve"]["levels"]
     band = np.array(doc["probes"]["tip_x"]["curve"]["error_band"])
-    assert np.allclose(band, 3.0 * np.abs(np.array(lv[1]) - np.array(lv[0])) / (2 - 1), rtol=1e-12, atol=0)
+    local = 3.0 * np.abs(np.array(lv[1]) - np.array(lv[0])) / (2 - 1)
+    assert np.allclose(band, np.maximum(local, np.sqrt(np.mean(local ** 2))), rtol=1e-12, atol=0)
 
 
 def test_target_within_reach_stops_and_says_so(tmp_path):

@@ -86,6 +86,24 @@ def test_synthetic_curve_family_recovers_order_and_limit(ratio):
         assert d == pytest.approx(conv.rms(C) * x ** p, rel=1e-9)
 
 
+def test_curve_band_does_not_pinch_where_the_curves_cross():
+    """Two finest curves that cross (u2 - u1 = 0.01 sin(9 t) changes sign): the local band
+    Fs |u1 - u2| / (r^p - 1) vanishes at the crossings, where the error does not; the band is
+    floored by its RMS, the estimated RMS error, and is the local band elsewhere.  Planted bug
+    (the floor removed): the band's minimum is 0 and the first assertion fails."""
+    t = np.linspace(0.0, 1.0, 401)
+    u1 = np.sin(4 * t)
+    u2 = u1 + 0.01 * np.sin(9 * t)
+    u3 = u1 + 0.03 * np.sin(9 * t + 0.2)
+    h = [0.004, 0.002, 0.001]
+    res = conv.curve([u3, u2, u1], h, formal_order=1.0, grid=t)
+    local = res.estimate.safety * np.abs(u1 - u2) / (2.0 ** res.estimate.order_used - 1.0)
+    assert res.error_rms == pytest.approx(conv.rms(local), rel=1e-12)
+    assert res.band.min() == pytest.approx(res.error_rms, rel=1e-12)
+    wide = local > res.error_rms
+    assert wide.any() and np.array_equal(res.band[wide], local[wide])
+
+
 def test_verdicts():
     """Differences that grow, an order below MIN_ORDER: no error bar and a reason; two levels:
     Fs 3 with the formal order; an order above the formal one is used only up to it."""

@@ -365,7 +365,8 @@ def test_steel_gate_converges_and_the_wall_time_is_accounted(tmp_path):
     The run's labelled phases (summary.json phases_seconds) add up to its wall time within
     5 % (measured 2.3 %: the loop's own statements)."""
     out = _run_gate(tmp_path / "steel", ["fluid.spacing=0.004", "structure.geometry.cells=[1,8]",
-                                         "structure.youngs_modulus=2e11", "run.end_time=0.01", "run.threads=1"])
+                                         "structure.youngs_modulus=2e11", "run.dt=1e-5", "run.end_time=0.01",
+                                         "run.threads=1"])
     s = json.loads((out / "summary.json").read_text())
     print(f"steel: {s['newton_iterations_per_step']:.2f} iterations per step, {s['newton_capped_steps']} capped; "
           f"unaccounted {s['unaccounted_seconds'] / s['wall_seconds']:.3f} of the wall")

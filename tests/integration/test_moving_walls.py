@@ -397,7 +397,8 @@ def test_sloshing_after_a_push_has_the_linear_period():
     at the side wall (x = h_sph from it, in the tank's frame) oscillates with the period of the
     first mode, omega^2 = g k tanh(k h), k = pi / L (0.8839 s).  The push excites the odd modes:
     modes 1 and 3 are fitted together (damped cosines over t > 0.3 s; mode 3 has 0.4 of mode 1's
-    amplitude there).  Measured with the default fluid model: -2.50 % (one cosine alone: -2.76 %);
+    amplitude there).  Measured with the default fluid model (verlet at its automatic step,
+    Courant 0.4): -2.55 %; with the leap-frog at 0.2 -2.50 % (one cosine alone: -2.76 %);
     the paper's: -1.82 % (-1.50 %).  The issue asks 2 %; this fluid model at 20 particles per
     depth gives the mode 2-2.5 % too high a frequency (-2.27 % at 40 per depth; c0 = 20 and
     40 m/s alike; the paper's
@@ -405,7 +406,8 @@ def test_sloshing_after_a_push_has_the_linear_period():
     model, not of the moving walls: tolerance 3 %.  The fitted amplitude at the end of the push
     is the linear response of mode 1 (the modal equation of a tank in surge, in the tank's frame
     a1'' + w^2 a1 = (4 L / pi^2) dX^3/dt^3, for the push X(t)):
-    a1 = (4 L / pi^2) (U w / g) 2 sin(w tp / 2) = 4.09 mm, within 25 % (measured +1.1 %; the
+    a1 = (4 L / pi^2) (U w / g) 2 sin(w tp / 2) = 4.09 mm, within 25 % (measured +3.9 %, +1.1 % with
+    the leap-frog; the
     paper's model -11.9 %, its viscous damping of the first periods).  Planted bug: images that
     ignore the wall's velocity (v' = v - 2 (v.n) n): the amplitude is 44 % off (with the paper's
     model no oscillation was left to fit)."""
@@ -453,7 +455,7 @@ def test_piston_wavemaker_height_follows_biesel():
     as the first harmonic of the water level over the periods before the reflection from the
     flume's end returns, against Biesel's H / S = 2 (cosh 2kh - 1) / (sinh 2kh + 2kh) = 0.9818
     (Dean & Dalrymple 1991, Sec. 6.2), within 10 % (the issue's bound; measured with the default
-    fluid model -4.4 %, with alpha = 0.02 instead of 0.01 -3.5 %; the SPH free surface's
+    fluid model -4.3 % (verlet at its automatic step; -4.4 % with the leap-frog at Courant 0.2), with alpha = 0.02 instead of 0.01 -3.5 %; the SPH free surface's
     dispersion error, see the sloshing test).  The paper's alpha = 1 (nu = alpha c0 h / 8) takes
     26 % of the height (-26.1 %).  15 particles per depth, c0 = 7 m/s = 10 sqrt(g h).  Planted
     bug: images that ignore the paddle's velocity: the run blows up."""

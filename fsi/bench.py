@@ -147,21 +147,39 @@ def worker(spacing, steps, repeats, warm=20, scheme=None):
         print("RESULT " + json.dumps(dict(rates=rates, nlocal=nlocal)))
 
 
-def bench_mpi(spacing, steps, repeats, scheme=None):
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _mpirun_result(ranks, worker_args, timeout=None):
+    """``python -m fsi.bench WORKER_ARGS...`` under ``mpirun -n ranks``: (its RESULT JSON or
+    None, the completed process)."""
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
                OMPI_MCA_rmaps_base_oversubscribe="1")
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env["PYTHONPATH"] = repo + os.pathsep + env.get("PYTHONPATH", "")
-    cmd = ["mpirun", "-n", "2", "--oversubscribe", sys.executable, "-m", "fsi.bench", "sph-worker",
-           "--spacing", repr(spacing), "--steps", str(steps), "--repeats", str(repeats)]
-    if scheme:
-        cmd += ["--scheme", scheme]
-    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
+    env["PYTHONPATH"] = REPO + os.pathsep + env.get("PYTHONPATH", "")
+    cmd = ["mpirun", "-n", str(ranks), "--oversubscribe", sys.executable, "-m", "fsi.bench", *worker_args]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
-    if r.returncode != 0 or not lines:
+    return (json.loads(lines[-1][7:]) if r.returncode == 0 and lines else None), r
+
+
+def _named_values(text: str) -> dict:
+    """"NAME:VALUE,NAME:VALUE" -> {NAME: float(VALUE)}, in order."""
+    out = {}
+    for item in text.split(","):
+        name, value = item.split(":")
+        out[name] = float(value)
+    return out
+
+
+def bench_mpi(spacing, steps, repeats, scheme=None):
+    args = ["sph-worker", "--spacing", repr(spacing), "--steps", str(steps), "--repeats", str(repeats)]
+    if scheme:
+        args += ["--scheme", scheme]
+    res, r = _mpirun_result(2, args, timeout=1800)
+    if res is None:
         print(r.stderr[-2000:], file=sys.stderr)
         return None
-    return json.loads(lines[-1][7:])["rates"]
+    return res["rates"]
 
 
 def _gate_fluid(spacing, comm, integrator, gate="rigid"):
@@ -170,8 +188,7 @@ def _gate_fluid(spacing, comm, integrator, gate="rigid"):
     collapses into the tank, its jet along the floor)."""
     from fsi.case import Wall, load
     from fsi.sph.solver import FluidSolver
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    c = load(os.path.join(repo, "cases", "antoci_gate.toml"), [f"fluid.spacing={spacing}"])
+    c = load(os.path.join(REPO, "cases", "antoci_gate.toml"), [f"fluid.spacing={spacing}"])
     (x0, y0), (_, y1) = c.structure.geometry.lower, c.structure.geometry.upper
     c.fluid.integrator = integrator
     walls = list(c.walls) + ([Wall([(x0, y0), (x0, y1)])] if gate == "rigid" else [])
@@ -181,42 +198,33 @@ def _gate_fluid(spacing, comm, integrator, gate="rigid"):
 def fluid_alone_worker(spacing, end_time, integrator, dt, gate):
     """Run under mpirun: the gate's fluid to ``end_time`` at ``dt``; rank 0 prints JSON."""
     from mpi4py import MPI
+    from fsi.plumbing import allreduce
     from fsi.sph.integrate import max_norm
     comm = MPI.COMM_WORLD
     F = _gate_fluid(spacing, comm, integrator, gate)
     n = int(math.ceil(end_time / dt - 1e-9))
     wall = _time_block(F, n, dt, comm)
-    vmax = comm.allreduce(max_norm(F.v), op=MPI.MAX)
-    finite = comm.allreduce(bool(np.isfinite(F.x).all() and np.isfinite(F.rho).all()), op=MPI.LAND)
+    vmax = allreduce(comm, max_norm(F.v), "max")
+    finite = bool(allreduce(comm, int(np.isfinite(F.x).all() and np.isfinite(F.rho).all()), "min"))
     if comm.Get_rank() == 0:
         print("RESULT " + json.dumps(dict(wall=wall, steps=n, t=F.t, vmax=vmax, finite=finite,
                                           c0=F.c0, h=F.h, n=F.n_global)))
 
 
 def main_fluid_alone(args):
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_rmaps_base_oversubscribe="1")
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env["PYTHONPATH"] = repo + os.pathsep + env.get("PYTHONPATH", "")
-    steps = {}
-    for item in args.integrators.split(","):
-        name, dt = item.split(":")
-        steps[name] = float(dt)
+    steps = _named_values(args.integrators)
     print(f"the Antoci fluid alone (gate: {args.gate}), spacing {args.spacing:g} m, to t = {args.end_time:g} s, "
           f"{args.ranks} ranks x 1 thread, default fluid model; each integrator at its own step, "
           f"alternating, {args.repeats} repeat(s)", flush=True)
     walls = {k: [] for k in steps}
     for rep in range(args.repeats):
         for name, dt in steps.items():
-            cmd = ["mpirun", "-n", str(args.ranks), "--oversubscribe", sys.executable, "-m", "fsi.bench",
-                   "fluid-alone-worker", "--spacing", repr(args.spacing), "--end-time", repr(args.end_time),
-                   "--integrator", name, "--dt", repr(dt), "--gate", args.gate]
-            r = subprocess.run(cmd, capture_output=True, text=True, env=env)
-            lines = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
-            if r.returncode != 0 or not lines:
+            res, r = _mpirun_result(args.ranks, ["fluid-alone-worker", "--spacing", repr(args.spacing),
+                                                 "--end-time", repr(args.end_time), "--integrator", name,
+                                                 "--dt", repr(dt), "--gate", args.gate])
+            if res is None:
                 print(f"  {name}: failed (exit {r.returncode}): {r.stderr.strip().splitlines()[-1:]}", flush=True)
                 continue
-            res = json.loads(lines[-1][7:])
             walls[name].append(res["wall"])
             ok = res["finite"] and res["vmax"] < res["c0"]
             print(f"  repeat {rep + 1}: {name:9s} dt {dt:.3g} s (Courant {res['c0'] * dt / res['h']:.2f}), "
@@ -256,10 +264,7 @@ def main_sph(args):
             print(f"          {k}-thread phases (ms/step, timed blocks): " +
                   ", ".join(f"{a} {b:.3f}" for a, b in ph.items()), flush=True)
     if args.compare_integrators:
-        courants = {}
-        for item in args.compare_integrators.split(","):
-            name, c = item.split(":")
-            courants[name] = float(c)
+        courants = _named_values(args.compare_integrators)
         print("integrators side by side, default fluid model, 1 thread, alternating blocks: "
               "ms per step (median, min-max) and simulated time per wall second at each one's "
               "Courant number")

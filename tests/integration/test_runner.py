@@ -30,7 +30,7 @@ def _probes(path):
     return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
-@pytest.mark.parametrize("kind", ["fluid", "structure", "coupled"])
+@pytest.mark.parametrize("kind", ["fluid", "structure", pytest.param("coupled", marks=pytest.mark.slow)])
 def test_resume_after_sigkill_matches_uninterrupted_run(tmp_path, kind):
     case, sets = {"fluid": (CASES / "dam_break.toml", FLUID_SET + ["run.checkpoint_every=100"]),
                   "structure": (CASES / "cantilever_vibration.toml", STRUCT_SET + ["run.checkpoint_every=10"]),

@@ -45,7 +45,7 @@ def lifting_gate(ctx: Context) -> list[str]:
         specs.append(_spec(ctx, spacings[0], 1))
     md = table_head("run", "status", "particles", "steps", "wall [s]", "max penetration [m]",
                     *(f"peak x at {h} [mm] (t [s])" for _, h in PROBES),
-                    "energy: wall work / stored change / dissipated [J/m]")
+                    "energy: wall work / stored change / contact dissipated / viscosity + numerical [J/m]")
     curves, by_label = [], {}
     for sp, s, pr in ctx.run_all(specs):
         if pr is None:
@@ -57,7 +57,7 @@ def lifting_gate(ctx: Context) -> list[str]:
         peaks = [_peak(pr["time"], pr[k]) for k, _ in PROBES]
         en = s.get("energy", {})
         ew = (f"{en.get('wall_work', float('nan')):.3g} / {en.get('final', 0) - en.get('initial', 0):.3g} / "
-              f"{en.get('other_dissipated', float('nan')):.3g}")
+              f"{en.get('contact_dissipated', float('nan')):.3g} / {en.get('other_dissipated', float('nan')):.3g}")
         md.append(f"| {sp.label} | {s.get('status')} | {s.get('fluid_particles')} | {s.get('steps')} | "
                   f"{s.get('wall_seconds', 0):.0f} | {s.get('max_penetration', float('nan')):.2g} | "
                   + " | ".join(f"{p:.2f} ({t:.3f})" for p, t in peaks) + f" | {ew} |")

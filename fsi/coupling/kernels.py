@@ -173,13 +173,26 @@ def woodbury_pass(getrs, yr, S, T, li, csz, wsz, GTT, lu, piv, cform, mu, coef, 
 
 @numba.njit(cache=True)
 def add_columns(out, Z, T, z):
-    """out += Z[:, T] z  (Z column-major, N × s: reads only the t columns T)."""
+    """out += Z[:, T] z  (Z column-major, N × s: reads only the t columns T), four columns
+    per sweep of ``out``; each out[i] takes the columns' terms one after another, in the
+    order of T (the sum of a column-by-column loop, bit for bit)."""
     N = Z.shape[0]
-    for b in range(T.shape[0]):
-        col = Z[:, T[b]]
-        zb = z[b]
+    t = T.shape[0]
+    b = 0
+    while b + 4 <= t:
+        c0, c1, c2, c3 = Z[:, T[b]], Z[:, T[b + 1]], Z[:, T[b + 2]], Z[:, T[b + 3]]
+        z0, z1, z2, z3 = z[b], z[b + 1], z[b + 2], z[b + 3]
         for i in range(N):
-            out[i] += col[i] * zb
+            o = out[i] + c0[i] * z0
+            o = o + c1[i] * z1
+            o = o + c2[i] * z2
+            out[i] = o + c3[i] * z3
+        b += 4
+    for k in range(b, t):
+        col = Z[:, T[k]]
+        zk = z[k]
+        for i in range(N):
+            out[i] += col[i] * zk
 
 
 @numba.njit(cache=True)

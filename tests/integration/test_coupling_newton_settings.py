@@ -45,9 +45,9 @@ def _run(tmp_path, name, sets):
 
 @pytest.mark.slow
 def test_newton_tol_and_max_iter_act(tmp_path):
-    sim, reps, _ = _run(tmp_path, "default", [])
+    sim, reps, _ = _run(tmp_path, "tight", ["structure.newton_tol=1e-9"])
     loose, reps_l, _ = _run(tmp_path, "loose", ["structure.newton_tol=1e-4"])
-    capped, reps_c, msgs = _run(tmp_path, "capped", ["structure.newton_max_iter=1"])
+    capped, reps_c, msgs = _run(tmp_path, "capped", ["structure.newton_tol=1e-9", "structure.newton_max_iter=1"])
     contact = [i for i, (r, _) in enumerate(reps) if r.contacts > 0]
     assert len(contact) >= 10, "the block must reach the plate"
     its = sum(r.iterations for r, _ in reps)

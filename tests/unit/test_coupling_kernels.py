@@ -1,8 +1,8 @@
-"""fsi.coupling.kernels.capacitance against the dense products it replaces."""
+"""fsi.coupling.kernels against the dense products and loops they replace."""
 import numpy as np
 import pytest
 
-from fsi.coupling.kernels import capacitance
+from fsi.coupling.kernels import add_columns, capacitance
 
 
 @pytest.mark.parametrize("c, t", [(5, 12), (12, 5)])
@@ -25,3 +25,22 @@ def test_capacitance_matches_dense_products(c, t):
     want_t = np.eye(t) + (Wm.T * mu) @ (Cm @ G)
     assert np.allclose(capacitance(li, cs, ws, mu, G, True), want_c, rtol=1e-12, atol=1e-12)
     assert np.allclose(capacitance(li, cs, ws, mu, G, False), want_t, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("t", range(10))
+def test_add_columns_is_the_column_by_column_sum_bit_for_bit(t):
+    """out += Z[:, T] z, four columns per sweep, equals the plain loop over the columns of T
+    in order, bit for bit (the runs' reproducibility does not depend on it), for every
+    remainder of t modulo 4."""
+    rng = np.random.default_rng(t)
+    Z = np.asfortranarray(rng.normal(size=(37, 12)))
+    T = np.sort(rng.choice(12, size=t, replace=False)).astype(np.int64)
+    z = rng.normal(size=t)
+    out0 = rng.normal(size=37)
+    want = out0.copy()
+    for b in range(t):
+        for i in range(37):
+            want[i] += Z[i, T[b]] * z[b]
+    got = out0.copy()
+    add_columns(got, Z, T, z)
+    assert np.array_equal(got, want)

@@ -37,3 +37,17 @@ def test_a_key_given_wins_over_the_scheme():
     assert (f.integrator, f.delta, f.diffusion_form, f.alpha) == ("verlet", 0.05, "molteni", 1.0)
     assert f == dataclasses.replace(FluidConfig.for_scheme("paper", **LATTICE), integrator="verlet",
                                     delta=0.05, diffusion_form="molteni")
+
+
+def test_integrator_names_agree_between_the_case_format_and_the_fluid():
+    """The case package names the integrators without importing the fluid (its model imports
+    nothing of fsi): its choices, its automatic Courant numbers (INTEGRATOR_CFL) and the
+    fluid's own list and in-run warning thresholds (fsi.sph.integrate) name the same set,
+    and each automatic step sits below its warning."""
+    from fsi.case.schema import INTEGRATOR_CFL
+    from fsi.sph import integrate
+    choices = set(SCHEMA["fluid"]["integrator"].choices)
+    assert choices == set(integrate.INTEGRATORS) == set(INTEGRATOR_CFL) == set(integrate.WARN_CFL)
+    assert {s["integrator"] for s in FLUID_SCHEMES.values()} <= choices
+    for name in choices:
+        assert 0.0 < INTEGRATOR_CFL[name] < integrate.WARN_CFL[name], name

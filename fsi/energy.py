@@ -14,7 +14,7 @@ gravitational −∫ ρ_s g·(X + u) dX, and the work dissipated by Rayleigh dam
 
 Moving walls: the work W_wall = ∫ Σ F_ik·w_k dt the walls' images do on the fluid (F_ik the
 force of image k on particle i, w_k the wall's velocity where k was reflected;
-fsi.sph.walls.wall_power), summed over the steps by the fluid solver.
+fsi.sph.wall_power), summed over the steps by the fluid solver.
 
 Contact (SSOSD relocations): the work it does on the fluid, W_cf = the energy (kinetic +
 gravitational + internal) the coupler's update adds to the particles it moves, measured from

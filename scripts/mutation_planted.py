@@ -78,7 +78,7 @@ MUTATIONS = [
      "sgn = 1.0 if (vx * dx + vy * dy >= 0.0) else -1.0", ["tests/integration/test_coupling.py"], "signed or open_end"),
     ("C2", "fsi/coupling/contact.py", "if phi >= depth:", "if phi > depth + 1e-4:", ["tests/integration/test_coupling.py"],
      "signed or open_end or deep or momentum"),
-    ("S1", "fsi/sph/solver.py", "dpdrho = self.c0 ** 2 * (self.rho[idx] / self.rho0) ** (self.gamma - 1.0)",
+    ("S1", "fsi/sph/queries.py", "dpdrho = self.c0 ** 2 * (self.rho[idx] / self.rho0) ** (self.gamma - 1.0)",
      "dpdrho = 0.9 * self.c0 ** 2 * (self.rho[idx] / self.rho0) ** (self.gamma - 1.0)", SPH, "taylor"),
     ("M1", "fsi/structure/solver.py", "b0 = self.rayleigh[0]", "b0 = 0.9 * self.rayleigh[0]",
      ["tests/integration/test_structure.py"], "rayleigh"),

@@ -91,7 +91,7 @@ def pair_acceleration(m, pr_i, pr_j, pi_ij, rhobar_inv, f, nu2, dx, dy, dvx, dvy
     """The acceleration of particle i by particle j, every term the fluid feels: pressure and
     artificial viscosity (Eq. 6-9, :func:`momentum_term`) along x_ij and the laminar viscosity
     (:func:`laminar_viscosity_term`, nu2 = 2 nu; None: off) along v_ij.  The pair loop
-    (fsi.sph.rates) and the moving walls' power (fsi.sph.walls.wall_power) both call it.
+    (fsi.sph.rates) and the moving walls' power (fsi.sph.wall_power) both call it.
 
     (A plain njit function, not inlined at the IR level, so that a ``nu2`` of None is pruned in
     this function's own compilation; LLVM inlines it into the callers' loops.)"""

@@ -1,4 +1,4 @@
-"""Thread plumbing for the numba kernels: dynamic (work-stealing) chunk scheduling.
+"""Thread plumbing for the numba kernels: the threads of a rank, dynamic (work-stealing) chunk scheduling.
 
 numba's ``prange`` splits an iteration range statically into one contiguous block per thread,
 so a step takes as long as its slowest thread.  On a shared machine one of the threads often
@@ -17,6 +17,7 @@ Nothing here knows any physics.
 from __future__ import annotations
 
 import functools
+import os
 import types as pytypes
 
 import numba
@@ -53,6 +54,27 @@ def nthreads() -> int:
 def set_threads(k: int) -> None:
     """Threads of the parallel kernels called next from this Python thread."""
     numba.set_num_threads(int(k))
+
+
+def set_rank_threads(threads: int, comm) -> int:
+    """Sets the numba threads of this rank and returns their number: ``threads``, or for
+    threads <= 0 the cores this process may run on shared among the node's ranks of ``comm``
+    (an mpi4py communicator or None); at most NUMBA_NUM_THREADS, at least 1."""
+    if threads <= 0:
+        try:
+            ncpu = len(os.sched_getaffinity(0))
+        except AttributeError:
+            ncpu = os.cpu_count() or 1
+        local = 1
+        if comm is not None and comm.Get_size() > 1:
+            from mpi4py import MPI
+            node = comm.Split_type(MPI.COMM_TYPE_SHARED)
+            local = node.Get_size()
+            node.Free()
+        threads = max(1, ncpu // local)
+    threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(threads)
+    return threads
 
 
 def counter() -> np.ndarray:

@@ -9,6 +9,10 @@ reduction and the result does not depend on the number of threads).  For each of
 rows within the support, the candidate particles form one contiguous index range, clipped to
 the x-extent of the support disc in that row; the inner loop is branch-free (selects) so that
 LLVM vectorises it.  The self pair contributes exactly zero (x_ii = 0, v_ii = 0).
+
+Also here: the verlet scheme's density pass (the same packing), the densities of the wall
+mirror images, and the sources in cell order with their neighbour counts (diagnostics).  The
+SPH gradient over the same cell list is :mod:`fsi.sph.gradient`.
 """
 from __future__ import annotations
 
@@ -20,7 +24,7 @@ from numba import njit, prange
 from fsi.sph.equations import (artificial_viscosity_inv, continuity_term, density_diffusion_term,
                                eta_squared, hydrostatic_image_density, pair_acceleration, sound_speed,
                                tait_pressure, xsph_weight)
-from fsi.sph.kernel import alpha_d, f_of_q, f_of_q_inv, w_of_q
+from fsi.sph.kernel import alpha_d, f_of_q_inv, w_of_q
 from fsi.sph.integrate import final_kick_one
 from fsi.sph.parallel import fetch_add
 
@@ -355,53 +359,4 @@ def count_neighbours(sx, sy, sorig, start, x0, y0, csx, csy, ncx, ncy, h):
                 if (xi - sx[j]) ** 2 + (yi - sy[j]) ** 2 < R2:
                     cnt += 1
         out[k] = cnt
-    return out
-
-
-@njit(fastmath=True, error_model="numpy", cache=True)
-def sph_gradient(idx, want_p, sx, sy, srho, order, start, nb, x0, y0, csx, csy, ncx, ncy, h, m,
-                 rho0, b, gamma):
-    """Renormalised SPH gradient at the sources idx (owned particles: source i is owned
-    particle i) of f = P = Tait(rho) (want_p) or f = rho (Eq. 22), over the fluid sources only
-    (owned and halo, j < nb; mirror images excluded), through the cell list (order, start) of
-    the last evaluation, neighbours in cell order:
-        grad f_i = L_i sum_j V_j (f_j - f_i) grad_i W_ij,
-        L_i = [sum_j V_j (x_j - x_i) (x) grad_i W_ij]^-1
-    (falls back to the plain sum when the matrix is singular, e.g. a particle with fewer than
-    two neighbours).  Serial: it serves the few particles in the contact layer, and reads the
-    unsorted sources by index (no O(N) pass)."""
-    invh = 1.0 / h
-    ad_h2 = alpha_d(h) * invh * invh
-    ny_ = int(math.ceil(2.0 * h / csy)); nx_ = int(math.ceil(2.0 * h / csx))
-    out = np.zeros((idx.shape[0], 2))
-    for a in range(idx.shape[0]):
-        i = idx[a]
-        xi = sx[i]; yi = sy[i]
-        fi = tait_pressure(srho[i], rho0, b, gamma) if want_p else srho[i]
-        cx = int((xi - x0) / csx); cy = int((yi - y0) / csy)
-        gx = 0.0; gy = 0.0
-        l00 = 0.0; l01 = 0.0; l10 = 0.0; l11 = 0.0
-        for row in range(max(cy - ny_, 0), min(cy + ny_, ncy - 1) + 1):
-            k0 = start[row * ncx + max(cx - nx_, 0)]
-            k1 = start[row * ncx + min(cx + nx_, ncx - 1) + 1]
-            for k in range(k0, k1):
-                j = order[k]
-                if j >= nb:
-                    continue
-                dx = xi - sx[j]; dy = yi - sy[j]
-                f = f_of_q(math.sqrt(dx * dx + dy * dy) * invh, ad_h2)
-                vol = m / srho[j]
-                fj = tait_pressure(srho[j], rho0, b, gamma) if want_p else srho[j]
-                c = vol * (fj - fi) * f
-                gx += c * dx; gy += c * dy
-                # sum V_j (x_j - x_i) (x) grad_i W_ij, with x_j - x_i = -(dx, dy)
-                l00 -= vol * dx * f * dx; l01 -= vol * dx * f * dy
-                l10 -= vol * dy * f * dx; l11 -= vol * dy * f * dy
-        det = l00 * l11 - l01 * l10
-        if abs(det) > 1e-6 * (l00 * l00 + l11 * l11 + 1e-300):
-            # raw = B^T g with B_kl = l_kl, so g = B^-T raw
-            out[a, 0] = (l11 * gx - l10 * gy) / det
-            out[a, 1] = (-l01 * gx + l00 * gy) / det
-        else:
-            out[a, 0] = gx; out[a, 1] = gy
     return out

@@ -1,8 +1,8 @@
 """FluidSolver: the WCSPH fluid behind the interface of docs/INTERFACES.md.
 
 State is plain structure-of-arrays of the particles this rank owns: x, v, a (n, 2), rho, p, m
-(n,), plus the density rate and the XSPH sum of the last evaluation.  ``step`` is the
-kick-drift-kick leap-frog of :mod:`fsi.sph.integrate`; the rates (Eq. 5-10) come from the pair
+(n,), plus the density rate and the XSPH sum of the last evaluation.  ``step`` is the scheme
+of :mod:`fsi.sph.integrate` (leap-frog or verlet); the rates (Eq. 5-10) come from the pair
 loop of :mod:`fsi.sph.rates` over owned, halo (:mod:`fsi.sph.decomposition`) and mirror
 (:mod:`fsi.sph.walls`) particles, counting-sorted by cell each step (:mod:`fsi.sph.neighbours`).
 
@@ -12,21 +12,29 @@ order every ``resort_every`` steps.  After a step the coupling may overwrite x, 
 of owned particles in place; the next step starts from those values.  rho is the state
 variable, P = Tait(rho): a particle whose p was changed but whose rho was not gets rho from the
 inverted Tait law, so an overwrite of either is honoured.
+
+Here: the model's constants, the initial particles, the rate evaluation and the step as its
+phases.  Mixed in: the source arrays, halo, migration and cell-order sorts
+(:mod:`fsi.sph.sources`), the moving walls' placement and work (:mod:`fsi.sph.wall_motion`),
+the coupling's neighbour search and gradients (:mod:`fsi.sph.queries`), the checkpoint record
+(:mod:`fsi.sph.state`) and the probes, diagnostics and frames (:mod:`fsi.sph.probes`).
 """
 from __future__ import annotations
 
-import os
 import time
 import warnings
 from contextlib import contextmanager
 
 import numpy as np
 
-from fsi.motion import wall_points
 from fsi.plumbing import allreduce
 from fsi.sph import decomposition, integrate, neighbours, parallel, pipeline, rates, walls as wallmod
 from fsi.sph.equations import tait_b, tait_density_np, tait_pressure_np
 from fsi.sph.probes import FluidProbes
+from fsi.sph.queries import FluidQueries
+from fsi.sph.sources import SourceArrays
+from fsi.sph.state import FluidState
+from fsi.sph.wall_motion import WallMotion
 
 
 def lattice(blocks, dx):
@@ -44,26 +52,7 @@ def lattice(blocks, dx):
     return np.concatenate(xs), np.concatenate(tops)
 
 
-def _set_threads(threads, comm):
-    import numba
-    if threads <= 0:
-        try:
-            ncpu = len(os.sched_getaffinity(0))
-        except AttributeError:
-            ncpu = os.cpu_count() or 1
-        local = 1
-        if comm is not None and comm.Get_size() > 1:
-            from mpi4py import MPI
-            node = comm.Split_type(MPI.COMM_TYPE_SHARED)
-            local = node.Get_size()
-            node.Free()
-        threads = max(1, ncpu // local)
-    threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
-    numba.set_num_threads(threads)
-    return threads
-
-
-class FluidSolver(FluidProbes):
+class FluidSolver(SourceArrays, WallMotion, FluidQueries, FluidState, FluidProbes):
     """Weakly compressible SPH fluid (METHOD.md §1) with mirror walls, numba threads and MPI slabs.
 
     Parameters: fluid (FluidConfig), walls (list of Wall polylines), gravity (gx, gy), comm
@@ -80,7 +69,7 @@ class FluidSolver(FluidProbes):
         self.comm = comm if (comm is not None and comm.Get_size() > 1) else None
         self.rank = 0 if self.comm is None else self.comm.Get_rank()
         self.size = 1 if self.comm is None else self.comm.Get_size()
-        self.threads = _set_threads(threads, self.comm)
+        self.threads = parallel.set_rank_threads(threads, self.comm)
         self._model(fluid, gravity)
         self.walls = list(walls)
         self.seg, self.adj = wallmod.segments(walls)
@@ -175,58 +164,6 @@ class FluidSolver(FluidProbes):
         integrate.honour_overwrites(self.p, self._p_last, self.rho, self._rho_last, self.rho0, self.B,
                                     self.gamma)
 
-    def _perm_cell_order(self, x):
-        if x.shape[0] == 0:
-            return np.arange(0)
-        xs = np.ascontiguousarray(x[:, 0]); ys = np.ascontiguousarray(x[:, 1])
-        g = neighbours.Grid(xs.min(), ys.min(), xs.max(), ys.max(), self.csx, self.csy)
-        order, _ = neighbours.counting_sort(xs, ys, *g.params())
-        return order
-
-    def _resort(self):
-        o = self._perm_cell_order(self.x)
-        for name in ("x", "v", "a", "rho", "drho", "xs", "p"):
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[o]))
-
-    def _src_capacity(self, need, keep):
-        """Source arrays (x, y, vx, vy, rho; owned first, then halo, then mirrors) of at least
-        ``need`` entries, the first ``keep`` preserved; grown by 25 % at a time."""
-        if need <= self._cap:
-            return
-        cap = int(need * 1.25) + 64
-        for name, dtype in (("_sx", float), ("_sy", float), ("_svx", float), ("_svy", float),
-                            ("_srho", float), ("_swx", float), ("_swy", float), ("_nimg", np.int64)):
-            new = np.empty(cap, dtype)
-            if keep:
-                new[:keep] = getattr(self, name)[:keep]
-            setattr(self, name, new)
-        self._scell = np.empty(cap, np.int64)
-        self._cap = cap
-
-    def _add_halo(self, n, halo=None):
-        """MPI: append the halo copies (x, v*, rho* of other ranks' particles within 2h of this
-        slab; exchanged here unless given) after the n owned sources; returns the number of
-        base sources."""
-        if self.size == 1:
-            return n
-        if halo is None:
-            own = np.column_stack([self._sx[:n], self._sy[:n], self._svx[:n], self._svy[:n], self._srho[:n]])
-            halo = self.decomp.halo(own)
-        nb = n + halo.shape[0]
-        self._src_capacity(nb, n)
-        for c, name in enumerate(("_sx", "_sy", "_svx", "_svy", "_srho")):
-            getattr(self, name)[n:nb] = halo[:, c]
-        return nb
-
-    def _count_mirrors(self, nb):
-        nch = parallel.nchunks(nb)
-        box = pipeline.fresh_box(nch)
-        cnt = np.zeros(nch, np.int64)
-        self._src_capacity(nb, nb)
-        pipeline.mirror_count(self._sx, self._sy, self._svx, self._svy, self._srho, nb, self.seg, self.adj,
-                              2.0 * self.h, self._nimg, box, cnt, parallel.nthreads(), parallel.counter())
-        return box, cnt
-
     def _rates(self, n, nb, box, cnt, kick, dt, vh, rhoh, out):
         """Mirrors, cell sort and pair loop over the n owned + (nb - n) halo sources already in
         the source arrays (box, cnt: bounding boxes and image counts per chunk).  With kick the
@@ -295,43 +232,6 @@ class FluidSolver(FluidProbes):
             self._srho[n:nb] = halo[:, 1]
         rates.image_densities(self._srho, nb, self._nimg, self.hydrostatic_walls, self._sx, self._sy,
                               self.g[0], self.g[1], self.rho0, self.B, self.gamma)
-
-    # ------------------------------------------------------------------ moving walls
-    def _place_walls(self, t_old: float, t_new: float) -> None:
-        """The moving walls' segments at t_new (their velocity there) and t_old (walls.py)."""
-        if self._moving:
-            self._moving.place(self.seg, t_old, t_new)
-            self._mseg = np.ascontiguousarray(self.seg[self.seg[:, wallmod.MOVES] != 0.0])
-
-    def _power(self) -> float:
-        """Power of the moving walls on this rank's fluid at the last evaluation (walls.wall_power)."""
-        if not self._moving:
-            return 0.0
-        return wallmod.wall_power(self._sx, self._sy, self._svx, self._svy, self._srho, self._swx, self._swy,
-                                  self._nreal, self._nb, self._order, self._start, *self._grid.params(),
-                                  self._mseg, self.h, self.mass, self.rho0, self.B, self.c0, self.gamma,
-                                  self.alpha, self.beta, self.nu2)
-
-    def wall_points(self, t: float | None = None) -> list:
-        """Every wall's points at time t (default: the state's time)."""
-        return wall_points(self.walls, self.t if t is None else t)
-
-    def _check_inside_walls(self) -> None:
-        """Moving walls: warn once when fluid has left the walls' extent (more than 2h beside
-        or below all walls' points at this time): a motion that lets the fluid escape."""
-        if not self._moving or self._fluid_outside_warned:
-            return
-        pts = np.concatenate(self.wall_points())
-        x0, y0 = pts.min(axis=0) - 2.0 * self.h
-        x1 = pts[:, 0].max() + 2.0 * self.h
-        out = int(np.count_nonzero((self.x[:, 0] < x0) | (self.x[:, 0] > x1) | (self.x[:, 1] < y0)))
-        out = int(allreduce(self.comm, out, "sum"))
-        if out:
-            self._fluid_outside_warned = True
-            if self.rank == 0:
-                warnings.warn(f"fluid: {out} particle(s) outside the walls' extent (x in [{x0:.4g}, {x1:.4g}] m, "
-                              f"y above {y0:.4g} m) at t = {self.t:.4g} s: the walls' motion lets fluid escape",
-                              RuntimeWarning, stacklevel=3)
 
     def _sources(self):
         """The sources of the last evaluation in cell order (rates.sorted_sources), cached."""
@@ -455,128 +355,3 @@ class FluidSolver(FluidProbes):
                          count, self.adj, 2.0 * self.h, self._nimg, box, cnt, self.verlet,
                          parallel.nthreads(), parallel.counter())
         return self._vh, self._rhoh, box, cnt
-
-    def _migrate(self, vh, rhoh, resort: bool):
-        """MPI: the particles that left this rank's slab to their new owners (and the slabs
-        rebalanced every decomposition.rebalance_every steps); then, on a re-sort step, the
-        owned particles in cell order.  Returns the owned (x, v^{1/2}, rho^{1/2})."""
-        x = self.x
-        n = x.shape[0]
-        if self.size > 1:
-            cols = np.column_stack([x, vh, rhoh, self._svx[:n], self._svy[:n], self._srho[:n]])
-            # (a one-round migration + halo exchange, point-to-point or by two collectives,
-            # is slower than these two exchanges)
-            cols, _ = self.decomp.migrate(cols)
-            if self.decomp.rebalance_every and (self.steps + 1) % self.decomp.rebalance_every == 0:
-                if self.decomp.rebalance(cols[:, 0]):
-                    cols, _ = self.decomp.migrate(cols)
-            n = cols.shape[0]
-            x = np.ascontiguousarray(cols[:, 0:2]); vh = np.ascontiguousarray(cols[:, 2:4])
-            rhoh = np.ascontiguousarray(cols[:, 4])
-            self._src_capacity(n, 0)
-            self._sx[:n] = cols[:, 0]; self._sy[:n] = cols[:, 1]
-            self._svx[:n] = cols[:, 5]; self._svy[:n] = cols[:, 6]; self._srho[:n] = cols[:, 7]
-        if resort:
-            o = self._perm_cell_order(x)
-            x = np.ascontiguousarray(x[o]); vh = np.ascontiguousarray(vh[o]); rhoh = rhoh[o]
-            for name in ("_sx", "_sy", "_svx", "_svy", "_srho"):
-                arr = getattr(self, name)
-                arr[:n] = arr[:n][o]
-        self._vh, self._rhoh = vh, rhoh
-        return x, vh, rhoh
-
-    def _owned_arrays(self, n: int) -> None:
-        """The state arrays sized for n owned particles (the final kick writes all of them)."""
-        if self.v.shape[0] != n:
-            self.v = np.empty((n, 2)); self.a = np.empty((n, 2)); self.xs = np.empty((n, 2))
-            self.rho = np.empty(n); self.drho = np.empty(n); self.p = np.empty(n)
-            self._p_last = np.empty(n); self._rho_last = np.empty(n)
-
-    def _add_wall_work(self, dt: float) -> None:
-        """The moving walls' work over the step, trapezoidal in time (walls.wall_power)."""
-        if self._moving:
-            power = self._power()
-            self.wall_work += 0.5 * dt * (self._wall_power + power)
-            self._wall_power = power
-
-    # ------------------------------------------------------------------ coupling helpers
-    def neighbours_near(self, points, radius) -> np.ndarray:
-        """Local (owned) particle indices within ``radius`` of any of ``points`` (k, 2), sorted,
-        each once (local, no communication).  Uses the cell list of the last rate evaluation
-        when the particles are still where it saw them (the coupling asks right after a step),
-        else builds one on the current positions."""
-        n = self.x.shape[0]
-        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
-        if n == 0 or pts.shape[0] == 0:
-            return np.empty(0, np.int64)
-        if self._positions_evaluated():
-            return neighbours.query_near(pts[:, 0].copy(), pts[:, 1].copy(), float(radius), self._sx,
-                                         self._sy, n, *self._grid.params(), self._order, self._start)
-        return neighbours.near(pts, float(radius), self.x, 2.0 * self.h)
-
-    def _positions_evaluated(self) -> bool:
-        """Whether the owned particles are where the last rate evaluation saw them."""
-        n = self.x.shape[0]
-        return (getattr(self, "_nreal", -1) == n and np.array_equal(self._sx[:n], self.x[:, 0])
-                and np.array_equal(self._sy[:n], self.x[:, 1]))
-
-    def gradient(self, idx, field: str) -> np.ndarray:
-        """SPH gradient (k, 2) of ``field`` ("p" or "rho") at owned particles ``idx`` (Eq. 22),
-        in the renormalised difference form (Randles & Libersky 1996; Bonet & Lok 1999)
-
-            grad f_i = L_i sum_j V_j (f_j - f_i) grad_i W_ij,
-            L_i = [sum_j V_j (x_j - x_i) (x) grad_i W_ij]^-1,   V_j = m / rho_j,
-
-        over the fluid neighbours (owned and halo, no mirror particles), which is exact for a
-        linear field even where the support is cut by a free surface, a wall or the structure
-        (where relocated particles sit); the plain sum would be about halved there, and mirror
-        particles, carrying the pressure of their originals, would make P even about a wall.
-        Uses the neighbour data of the last rate evaluation (positions at the end of the last
-        step, before any relocation; its predicted rho*, P*).  Local, no communication."""
-        if field not in ("p", "rho"):
-            raise ValueError(f"gradient field {field!r}: expected 'p' or 'rho'")
-        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
-        if idx.size == 0:
-            return np.zeros((0, 2))
-        return rates.sph_gradient(idx, field == "p", self._sx, self._sy, self._srho, self._order, self._start,
-                                  self._nb, *self._grid.params(), self.h, self.mass, self.rho0, self.B,
-                                  self.gamma)
-
-    def taylor_gradients(self, idx) -> tuple[np.ndarray, np.ndarray]:
-        """(∇ρ, ∇p) at owned particles ``idx`` for the Taylor correction of a relocation
-        (Eq. 22): the SPH gradient of ρ (``gradient``) and ∇p = P'(ρ) ∇ρ through the Tait law
-        (a barotropic fluid), P'(ρ) = c(ρ)² = c0² (ρ/ρ0)^(γ−1) (equations.sound_speed squared):
-        one SPH gradient instead of two, and the corrected (ρ, p) stay on the Tait curve to
-        first order."""
-        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
-        gr = self.gradient(idx, "rho")
-        dpdrho = self.c0 ** 2 * (self.rho[idx] / self.rho0) ** (self.gamma - 1.0)
-        return gr, dpdrho[:, None] * gr
-
-    # ------------------------------------------------------------------ checkpoint
-    def get_state(self) -> dict:
-        """This rank's state (per rank, symmetric with set_state on the same number of ranks):
-        the owned arrays, the rates of the last evaluation, the slab cuts and the counters.
-        Resuming from it reproduces the uninterrupted run bit for bit."""
-        return {"x": self.x.copy(), "v": self.v.copy(), "a": self.a.copy(), "rho": self.rho.copy(),
-                "drho": self.drho.copy(), "xs": self.xs.copy(), "p": self.p.copy(),
-                "cuts": self.decomp.cuts.copy(),
-                "counters": np.array([self.steps, self.frames_written, self.size], np.int64),
-                "walls": np.array([self.t, self.wall_work, self._wall_power])}
-
-    def set_state(self, state: dict) -> None:
-        steps, frames_written, size = (int(c) for c in state["counters"])
-        if size != self.size:
-            raise ValueError(f"fluid state from {size} rank(s) cannot be resumed on {self.size}")
-        for k in ("x", "v", "a", "xs"):
-            setattr(self, k, np.ascontiguousarray(state[k], dtype=np.float64).reshape(-1, 2))
-        for k in ("rho", "drho", "p"):
-            setattr(self, k, np.ascontiguousarray(state[k], dtype=np.float64).reshape(-1))
-        self.decomp.cuts = np.asarray(state["cuts"], dtype=np.float64).copy()
-        self.steps, self.frames_written = steps, frames_written
-        if "walls" in state:
-            self.t, self.wall_work, self._wall_power = (float(c) for c in state["walls"])
-        self._mark()
-        # neighbour data for gradient() at the restored positions (the rates are discarded)
-        self._place_walls(self.t, self.t)
-        self._evaluate(np.empty_like(self.a), np.empty_like(self.drho), np.empty_like(self.xs))

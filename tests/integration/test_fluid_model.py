@@ -197,7 +197,7 @@ def test_verlet_keeps_undamped_acoustic_energy():
 
 
 def test_wall_power_is_the_work_rate_of_the_pair_forces():
-    """energy.csv's wall_work integrates walls.wall_power, which must be the rate of work of the
+    """energy.csv's wall_work integrates fsi.sph.wall_power, which must be the rate of work of the
     forces the pair loop applies through a moving wall's images: for a wall translating at w,
     sum_i m (a_i - a_i^0) . w, a^0 the accelerations of the same state with no wall.  A floor
     moving at w = (0.1, -0.2) m/s under a 30 x 12 block of the default model with a random

@@ -36,3 +36,6 @@ if [ -n "$optional" ]; then
 fi
 /usr/bin/python3 -c "import dolfinx, petsc4py, mpi4py, numba, gmsh, meshio, h5py, tomli_w, scipy, matplotlib" \
   || { echo "fsi: the Debian packages are installed but do not import" >&2; exit 1; }
+# numba's kernels compiled once into their on-disk cache (skipped when the sources have not
+# changed since the last warm-up): the first run and the first test session then start warm
+(cd "$(dirname "$0")/.." && /usr/bin/python3 -m fsi.warmup) || echo "fsi: warning: the warm-up of the numba kernels did not finish (they compile at first use)" >&2

@@ -30,15 +30,22 @@ FSI = Path(__file__).resolve().parent
 REPO = FSI.parent
 STAMP = FSI / "__pycache__" / "warmup.stamp"
 
-# (case, overrides): a few steps each
+# (case, overrides): a few steps each (output at the end only)
 RUNS = [
     ("antoci_gate", ["fluid.spacing=0.004", "structure.geometry.cells=[2, 15]", "run.dt=4e-5",
-                     "run.end_time=0.0004"]),
-    ("dam_break", ["fluid.scheme=\"paper\"", "run.end_time=0.0005"]),
-    ("dam_break", ["fluid.integrator=\"leapfrog\"", "run.end_time=0.0005"]),
-    ("lifting_gate", ["run.end_time=0.0004"]),
-    ("rolling_tank_baffle", ["run.end_time=0.0004"]),
-    ("cantilever_vibration", ["run.end_time=0.0005"]),
+                     "run.end_time=0.0004", "run.output_every=0.0004"]),
+    ("dam_break", ["fluid.scheme=\"paper\"", "run.end_time=0.0005", "run.output_every=0.0005"]),
+    ("dam_break", ["fluid.integrator=\"leapfrog\"", "run.end_time=0.0005", "run.output_every=0.0005"]),
+    # the pair loop is compiled per combination of the terms that are off (None): diffusion
+    # without laminar viscosity, laminar viscosity without diffusion, the verlet's density
+    # pass without diffusion
+    ("dam_break", ["fluid.laminar_viscosity=0.0", "run.end_time=0.0005", "run.output_every=0.0005"]),
+    ("dam_break", ["fluid.density_diffusion.delta=0.0", "run.end_time=0.0005", "run.output_every=0.0005"]),
+    ("dam_break", ["fluid.density_diffusion.delta=0.0", "fluid.laminar_viscosity=0.0", "run.end_time=0.0005",
+                   "run.output_every=0.0005"]),
+    ("lifting_gate", ["run.end_time=0.0004", "run.output_every=0.0004"]),
+    ("rolling_tank_baffle", ["run.end_time=0.0004", "run.output_every=0.0004"]),
+    ("cantilever_vibration", ["run.end_time=0.00222", "run.output_every=0.00222"]),
     ("cantilever_static", []),
 ]
 

@@ -61,8 +61,8 @@ def _run(tmp_path, n, integrator="leapfrog", wall_pressure="mirror"):
 
 @pytest.mark.mpi
 @pytest.mark.parametrize("integrator, wall_pressure", [
-    pytest.param("leapfrog", "mirror", marks=pytest.mark.slow),   # the paper's scheme: the slow suite
-    ("verlet", "hydrostatic")])                                   # the default model
+    pytest.param("leapfrog", "mirror", marks=pytest.mark.slow),       # the paper's scheme
+    pytest.param("verlet", "hydrostatic", marks=pytest.mark.slow)])   # the default model (21-29 s)
 def test_one_rank_vs_two_and_three_ranks(tmp_path, integrator, wall_pressure):
     """With the verlet scheme the halo's and the images' densities are brought to rho^{n+1}
     between its two passes (FluidSolver._density_pass): a halo left at rho^n differs from 1

@@ -44,6 +44,8 @@ import time
 
 import numpy as np
 
+from fsi.plumbing import REPO, child_env
+
 
 def _column(spacing, comm=None, threads=1, scheme=None, integrator=None):
     """The column as a FluidSolver, with the fluid model of ``scheme`` (fsi.case.FLUID_SCHEMES,
@@ -147,15 +149,10 @@ def worker(spacing, steps, repeats, warm=20, scheme=None):
         print("RESULT " + json.dumps(dict(rates=rates, nlocal=nlocal)))
 
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
 def _mpirun_result(ranks, worker_args, timeout=None):
     """``python -m fsi.bench WORKER_ARGS...`` under ``mpirun -n ranks``: (its RESULT JSON or
     None, the completed process)."""
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_rmaps_base_oversubscribe="1")
-    env["PYTHONPATH"] = REPO + os.pathsep + env.get("PYTHONPATH", "")
+    env = dict(child_env(), OMPI_MCA_rmaps_base_oversubscribe="1")
     cmd = ["mpirun", "-n", str(ranks), "--oversubscribe", sys.executable, "-m", "fsi.bench", *worker_args]
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]

@@ -1,17 +1,25 @@
-"""MPI reductions and the direct (LU) solver: the plumbing the solvers share.
+"""MPI reductions, the direct (LU) solver and the environment of a child run: the plumbing the
+solvers and the run drivers share.
 
 * :func:`allreduce` — a value reduced over the ranks by "sum", "max" or "min"; no call on one
   rank or without a communicator (mpi4py's object reduction costs ~30 µs a call);
 * :func:`any_rank` — flags OR-ed over the ranks in one collective;
 * :func:`first_message` — the first rank's message, for an error every rank reports alike;
 * :func:`lu_ksp` / :func:`set_lu` — a PETSc KSP that solves by one LU factorisation (MUMPS
-  by default).
+  by default);
+* :func:`child_env` — the environment of a ``python -m fsi...`` child process (this tree
+  first on PYTHONPATH, OpenMPI allowed to run as root).
 
 mpi4py and petsc4py are imported on first use: a fluid-only run does not load PETSc.
 """
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
+
+REPO = str(Path(__file__).resolve().parents[1])     # the tree holding the fsi package
 
 
 def _op(name: str):
@@ -72,3 +80,13 @@ def lu_ksp(comm, A, package: str = "mumps", prefix: str | None = None):
     if prefix is not None:
         ksp.setFromOptions()
     return ksp
+
+
+def child_env() -> dict:
+    """os.environ with this tree first on PYTHONPATH and OMPI_ALLOW_RUN_AS_ROOT(_CONFIRM) = 1
+    unless set: what a ``python -m fsi...`` child (under mpirun or not) needs."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = REPO + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
+    env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+    return env

@@ -26,27 +26,27 @@ import tempfile
 import time
 from pathlib import Path
 
+from fsi.plumbing import child_env
+
 FSI = Path(__file__).resolve().parent
 REPO = FSI.parent
 STAMP = FSI / "__pycache__" / "warmup.stamp"
 
-# (case, overrides): a few steps each (output at the end only)
+# (case, end time, overrides): a few steps each, output at the end only
 RUNS = [
-    ("antoci_gate", ["fluid.spacing=0.004", "structure.geometry.cells=[2, 15]", "run.dt=4e-5",
-                     "run.end_time=0.0004", "run.output_every=0.0004"]),
-    ("dam_break", ["fluid.scheme=\"paper\"", "run.end_time=0.0005", "run.output_every=0.0005"]),
-    ("dam_break", ["fluid.integrator=\"leapfrog\"", "run.end_time=0.0005", "run.output_every=0.0005"]),
+    ("antoci_gate", 0.0004, ["fluid.spacing=0.004", "structure.geometry.cells=[2, 15]", "run.dt=4e-5"]),
+    ("dam_break", 0.0005, ["fluid.scheme=\"paper\""]),
+    ("dam_break", 0.0005, ["fluid.integrator=\"leapfrog\""]),
     # the pair loop is compiled per combination of the terms that are off (None): diffusion
     # without laminar viscosity, laminar viscosity without diffusion, the verlet's density
     # pass without diffusion
-    ("dam_break", ["fluid.laminar_viscosity=0.0", "run.end_time=0.0005", "run.output_every=0.0005"]),
-    ("dam_break", ["fluid.density_diffusion.delta=0.0", "run.end_time=0.0005", "run.output_every=0.0005"]),
-    ("dam_break", ["fluid.density_diffusion.delta=0.0", "fluid.laminar_viscosity=0.0", "run.end_time=0.0005",
-                   "run.output_every=0.0005"]),
-    ("lifting_gate", ["run.end_time=0.0004", "run.output_every=0.0004"]),
-    ("rolling_tank_baffle", ["run.end_time=0.0004", "run.output_every=0.0004"]),
-    ("cantilever_vibration", ["run.end_time=0.00222", "run.output_every=0.00222"]),
-    ("cantilever_static", []),
+    ("dam_break", 0.0005, ["fluid.laminar_viscosity=0.0"]),
+    ("dam_break", 0.0005, ["fluid.density_diffusion.delta=0.0"]),
+    ("dam_break", 0.0005, ["fluid.density_diffusion.delta=0.0", "fluid.laminar_viscosity=0.0"]),
+    ("lifting_gate", 0.0004, []),
+    ("rolling_tank_baffle", 0.0004, []),
+    ("cantilever_vibration", 0.00222, []),
+    ("cantilever_static", None, []),          # statics: the case's own load steps
 ]
 
 
@@ -66,12 +66,12 @@ def main(argv=None) -> int:
     stamp = sources_stamp()
     if not a.force and STAMP.is_file() and STAMP.read_text().strip() == stamp:
         return 0
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+    env = child_env()
     t0 = time.perf_counter()
     failed = []
     with tempfile.TemporaryDirectory(prefix="fsi_warmup_") as tmp:
-        for k, (case, sets) in enumerate(RUNS):
+        for k, (case, end, overrides) in enumerate(RUNS):
+            sets = overrides + ([f"run.end_time={end}", f"run.output_every={end}"] if end else [])
             cmd = [sys.executable, "-m", "fsi.run", str(REPO / "cases" / f"{case}.toml"), "--out",
                    os.path.join(tmp, f"run{k}")]
             for s in sets:

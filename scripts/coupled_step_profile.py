@@ -112,7 +112,8 @@ def main(argv=None) -> None:
         for label, (k, t) in sorted(calls.seen.items()):
             print(f"  {label:30s} {k / n:5.2f} calls/step {1e6 * t / k:8.1f} us/call {1e3 * t / n:7.3f} ms/step",
                   flush=True)
-    shutil.rmtree(out, ignore_errors=True) if comm.rank == 0 else None
+    if comm.rank == 0:
+        shutil.rmtree(out, ignore_errors=True)
 
 
 if __name__ == "__main__":

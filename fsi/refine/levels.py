@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fsi.errors import CaseError
+from fsi.plumbing import child_env
 
-REPO = Path(__file__).resolve().parents[2]
 
 
 def folder(out: str, k: int) -> Path:
@@ -98,14 +98,6 @@ def last_error(log_path: Path) -> str | None:
     return None
 
 
-def _env() -> dict:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(REPO) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
-    env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-    return env
-
-
 def command(case_path: str, sets: list[str], path: Path, ranks: int, resume: bool) -> list[str]:
     py = [sys.executable, "-m", "fsi.run"]
     if resume:
@@ -129,7 +121,7 @@ def run(case_path: str, sets: list[str], path: Path, ranks: int, resume: bool, l
     with open(log_path, "a") as fh:
         fh.write(f"# {time.strftime('%Y-%m-%d %H:%M:%S')} {' '.join(cmd)}\n")
         fh.flush()
-        p = subprocess.Popen(cmd, stdout=fh, stderr=fh, env=_env(), start_new_session=True)
+        p = subprocess.Popen(cmd, stdout=fh, stderr=fh, env=child_env(), start_new_session=True)
         try:
             rc = p.wait()
         except KeyboardInterrupt:

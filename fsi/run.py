@@ -114,11 +114,12 @@ def _check_out(outdir: str, overwrite: bool, ranks: int = 1) -> None:
                         f"cannot write in {probe_in}: {err.strerror}") from None
 
 
-def _resume_checks(outdir: str, ranks: int, rank: int) -> None:
+def _resume_checks(outdir: str, ranks: int, rank: int, step: int | None = None) -> None:
     """``--resume DIR`` on this rank, before any work: a run that stopped before its end,
     with a readable checkpoint written on as many ranks as this run has (each rank reads
-    its own file in full); on rank 0 also the folder the checkpoint was written in
-    (case.toml unchanged, probes.csv and energy.csv intact up to the checkpoint)."""
+    its own file in full: the last one, or the one of ``step``); on rank 0 also the folder
+    the checkpoint was written in (case.toml unchanged, probes.csv and energy.csv intact up
+    to the checkpoint)."""
     from fsi.output import checkpoint
     s = _summary_of(outdir) if rank == 0 else None
     if s is not None and s.get("status") == "ok":
@@ -131,13 +132,36 @@ def _resume_checks(outdir: str, ranks: int, rank: int) -> None:
             hint = (f"it stopped ({s.get('status')}) at t = {s.get('time', 0):.4g} s before its first "
                     f"checkpoint: {checkpoint._rerun(outdir)}")
         raise CaseError("--resume", outdir, "a run folder with case.toml and a checkpoint/", hint)
-    meta, _ = checkpoint.read(outdir, rank) if rank < ranks else ({}, {})
+    meta, _ = checkpoint.read(outdir, rank, step)
     if rank == 0:
         started = int(meta.get("ranks", 0))
         if started != ranks:
             raise CaseError("--resume", outdir, f"a resume on {started} rank(s), as the run was started "
                                                 f"(this is {ranks})")
         checkpoint.check_folder(outdir, meta)
+
+
+def _resume_step(comm, outdir: str) -> int | None:
+    """The step to resume from (collective): the newest one whose checkpoint every rank
+    holds (a kill while the ranks wrote leaves some at the step before: each keeps that
+    one too, fsi.output.checkpoint).  None when it is every rank's last one."""
+    from fsi.output import checkpoint
+    held, msg = {}, None
+    try:
+        held = checkpoint.steps(outdir, comm.Get_rank())
+    except CaseError as err:
+        msg = str(err)
+    first = first_message(comm, msg)
+    if first is not None:
+        raise _Refused(first)
+    every = comm.allgather(sorted(held)) if comm.Get_size() > 1 else [sorted(held)]
+    step = checkpoint.common_step(every)
+    if step is None:
+        raise _Refused(str(CaseError(
+            "--resume", outdir, "checkpoints of one step on every rank",
+            "the ranks hold steps " + "; ".join(f"rank {r}: {s}" for r, s in enumerate(every))
+            + f"; {checkpoint._rerun(outdir)}")))
+    return None if all(max(s) == step for s in every) else step
 
 
 class _Refused(Exception):
@@ -305,10 +329,13 @@ def _command(args, comm):
 def _checked_simulation(args, comm, root, outdir, case, lock):
     """The lock, the folder's checks (a resume's against its checkpoint) and the built
     Simulation, each agreed over the ranks."""
-    resume = args.resume is not None
+    resume, step = args.resume is not None, None
     _agree(comm, lambda: lock.acquire("--resume" if resume else "--out") if root else None)
     if resume:
         _agree(comm, lambda: _resume_checks(outdir, comm.Get_size(), comm.Get_rank()))
+        step = _resume_step(comm, outdir)
+        if step is not None:         # some rank's last checkpoint is a step ahead of the others'
+            _agree(comm, lambda: _resume_checks(outdir, comm.Get_size(), comm.Get_rank(), step))
         path = os.path.join(outdir, "case.toml")
         case = validate(read_case(path), source=path)
     else:
@@ -320,7 +347,7 @@ def _checked_simulation(args, comm, root, outdir, case, lock):
     if case.structure is not None and case.structure.geometry.mesh is not None:
         _agree(comm, lambda: _check_mesh_scene(sim))
     if resume:                       # a checkpoint that lacks a field: refused on every rank
-        _agree(comm, sim.load_checkpoint)
+        _agree(comm, lambda: sim.load_checkpoint(step))
     return sim
 
 

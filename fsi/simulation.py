@@ -248,13 +248,14 @@ class Simulation:
         if error:
             raise RunFailure(error, time=self.t)
 
-    def load_checkpoint(self):
-        """Restore the state of the last checkpoint; returns the probes.csv / energy.csv sizes
-        it recorded.  Called once (``fsi.run`` calls it before the run, so that a checkpoint
-        that lacks a field is refused on every rank before any work; ``run`` reuses it)."""
+    def load_checkpoint(self, step: int | None = None):
+        """Restore the state of the last checkpoint (or of the one at ``step``, which every
+        rank holds: fsi.run's choice); returns the probes.csv / energy.csv sizes it recorded.
+        Called once (``fsi.run`` calls it before the run, so that a checkpoint that lacks a
+        field is refused on every rank before any work; ``run`` reuses it)."""
         if self._restored is not None:
             return self._restored
-        meta, parts = checkpoint.read(self.outdir, self.rank)
+        meta, parts = checkpoint.read(self.outdir, self.rank, step)
         if meta["ranks"] != self.size:
             raise CaseError("--resume", self.outdir, f"a resume on {meta['ranks']} rank(s), as the run was started")
         self.t, self.steps, self.n_out, self.n_frame = meta["t"], meta["steps"], meta["n_out"], meta["n_frame"]

@@ -2,6 +2,13 @@
 file, fsync, ``os.replace``), so that a run killed at any instant, even by SIGKILL,
 leaves either the previous complete checkpoint or the new complete one.
 
+Each file is atomic, the set of ranks' files is not: a kill while the ranks write leaves
+some ranks' files at the new step and others' at the one before.  So each rank keeps its
+previous generation too (``rankNNNN.prev.npz``, a hard link to the file being replaced,
+made before the new one is written): every rank then holds the step of the last
+checkpoint that all ranks completed, and ``--resume`` takes the newest step that every
+rank holds (:func:`steps`, :func:`common_step`; ``read(..., step)``).
+
 A checkpoint holds the loop's own counters (time, step, next output and frame
 times, the probes.csv size at that moment) and each solver's ``get_state()``
 under a prefix (``fluid/``, ``structure/``, ``coupling/``).  Rank 0's file also
@@ -18,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import zlib
 
 import numpy as np
@@ -29,8 +37,8 @@ DIRNAME = "checkpoint"
 CSV_FILES = ("probes.csv", "energy.csv")     # the files whose rows a checkpoint records
 
 
-def _path(outdir: str, rank: int) -> str:
-    return os.path.join(outdir, DIRNAME, f"rank{rank:04d}.npz")
+def _path(outdir: str, rank: int, previous: bool = False) -> str:
+    return os.path.join(outdir, DIRNAME, f"rank{rank:04d}{'.prev' if previous else ''}.npz")
 
 
 def _rerun(outdir: str) -> str:
@@ -85,10 +93,28 @@ def write(outdir: str, rank: int, meta: dict, parts: dict[str, dict]) -> None:
         for prefix, state in parts.items():
             for k, v in (state or {}).items():
                 arrays[f"{prefix}/{k}"] = np.asarray(v)
+        _keep_previous(final, _path(outdir, rank, previous=True))
         write_atomic(final, lambda fh: np.savez(fh, **arrays), binary=True)
     except OSError as err:
         raise RunFailure(f"cannot write the checkpoint {final}: {err.strerror or err} "
                          "(the previous checkpoint is kept)") from None
+
+
+def _keep_previous(final: str, prev: str) -> None:
+    """Make ``prev`` the file ``final`` is now (a hard link, or a copy where links are not
+    allowed), atomically: a kill leaves ``prev`` as it was or as ``final``."""
+    if not os.path.isfile(final):
+        return
+    tmp = prev + ".tmp"
+    try:
+        os.remove(tmp)
+    except FileNotFoundError:
+        pass
+    try:
+        os.link(final, tmp)
+    except OSError:
+        shutil.copyfile(final, tmp)
+    os.replace(tmp, prev)
 
 
 def exists(outdir: str, rank: int = 0) -> bool:
@@ -115,9 +141,47 @@ class _Fields(dict):
                            f"{self.path} has no field {self.prefix}{key}; {_rerun(self.outdir)}")
 
 
-def read(outdir: str, rank: int) -> tuple[dict, dict[str, dict]]:
-    """(meta, parts) of this rank's checkpoint, every array read (and its CRC checked)."""
+def _meta_step(path: str, outdir: str) -> int:
+    """The step a checkpoint file was written at (its ``__meta__`` only)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return int(json.loads(bytes(z["__meta__"]).decode())["steps"])
+    except FileNotFoundError:
+        raise CaseError("--resume", outdir, "a checkpoint on every rank", f"{path} is missing") from None
+    except Exception as err:             # a truncated or damaged file: zipfile, zlib, numpy, json errors
+        raise CaseError("--resume", outdir, "a readable checkpoint",
+                        f"{path} is damaged ({type(err).__name__}: {err}); {_rerun(outdir)}") from None
+
+
+def steps(outdir: str, rank: int) -> dict[int, str]:
+    """{step: file} of this rank's checkpoints: the last one and, if kept, the one before.
+    A missing last file or a damaged one raises :class:`CaseError` naming it."""
+    held = {}
+    prev = _path(outdir, rank, previous=True)
+    if os.path.isfile(prev):
+        held[_meta_step(prev, outdir)] = prev
+    final = _path(outdir, rank)
+    held[_meta_step(final, outdir)] = final
+    return held
+
+
+def common_step(held: list) -> int | None:
+    """The newest step that every rank's checkpoints hold (``held``: each rank's steps),
+    None when there is none."""
+    common = set(held[0]).intersection(*held[1:])
+    return max(common) if common else None
+
+
+def read(outdir: str, rank: int, step: int | None = None) -> tuple[dict, dict[str, dict]]:
+    """(meta, parts) of this rank's checkpoint (the last one, or the one of ``step``), every
+    array read (and its CRC checked)."""
     path = _path(outdir, rank)
+    if step is not None:
+        held = steps(outdir, rank)
+        if step not in held:
+            raise CaseError("--resume", outdir, f"a checkpoint of step {step} on every rank",
+                            f"rank {rank} holds steps {sorted(held)}; {_rerun(outdir)}")
+        path = held[step]
     try:
         with np.load(path, allow_pickle=False) as z:
             meta_raw = json.loads(bytes(z["__meta__"]).decode())

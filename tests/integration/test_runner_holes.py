@@ -16,7 +16,7 @@ import pytest
 from conftest import CASES, run_fsi
 from support import runs
 
-# A coarse dam break (fluid only, 200 particles), a checkpoint every 5 steps, 77 steps.
+# A coarse dam break (fluid only, 200 particles), a checkpoint every 5 steps (39 steps with the automatic step).
 SETS = ["fluid.spacing=0.01", "run.end_time=0.01", "run.output_every=0.001", "run.frames_every=1.0",
         "run.checkpoint_every=5"]
 
@@ -28,7 +28,7 @@ def _listing(d):
 
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory):
-    """A finished coarse dam break whose last checkpoint is at step 75 of 77."""
+    """A finished coarse dam break (a checkpoint every 5 steps)."""
     out = tmp_path_factory.mktemp("runs") / "done"
     r = run_fsi([CASES / "dam_break.toml", "--out", out, *runs.sets(SETS)])
     assert r.returncode == 0, r.stderr
@@ -122,6 +122,67 @@ def test_edited_probes_row_is_refused(killed):
     f.write_text("".join(lines))
     line = runs.one_error_line(run_fsi(["--resume", killed]))
     assert str(f) in line and "differ" in line, line
+
+
+# ---------------------------------------------------------------- a kill inside a 2-rank checkpoint
+@pytest.fixture(scope="module")
+def finished2(tmp_path_factory):
+    """The coarse dam break on 2 ranks, finished: each rank holds its last checkpoint and
+    the one before (rankNNNN.prev.npz), 5 steps apart."""
+    out = tmp_path_factory.mktemp("runs") / "done2"
+    r = run_fsi([CASES / "dam_break.toml", "--out", out, *runs.sets(SETS)], nprocs=2)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+def _step(f):
+    with np.load(f) as z:
+        return json.loads(bytes(z["__meta__"]).decode())["steps"]
+
+
+def _killed_in_checkpoint(finished2, tmp_path, keep_previous=True):
+    """The folder a SIGKILL inside the last checkpoint's write leaves when rank 1 had written
+    its file and rank 0 had not: rank 0's last checkpoint is the one before (and, with
+    ``keep_previous``, each rank still holds that one's file)."""
+    out = tmp_path / "killed2"
+    shutil.copytree(finished2, out)
+    ck = out / "checkpoint"
+    shutil.copyfile(ck / "rank0000.prev.npz", ck / "rank0000.npz")
+    if not keep_previous:
+        for f in ck.glob("*.prev.npz"):
+            f.unlink()
+    s = json.loads((out / "summary.json").read_text())
+    s["status"] = "running"
+    (out / "summary.json").write_text(json.dumps(s))
+    return out
+
+
+@pytest.mark.mpi
+def test_two_rank_checkpoints_of_different_steps_resume_from_the_common_one(finished2, tmp_path):
+    """Rank 0's last checkpoint one generation behind rank 1's (a kill while the ranks wrote):
+    the resume takes the step before, which both ranks hold, and ends with the uninterrupted run's
+    rows (it would load two different steps and wait forever without the kept generation)."""
+    out = _killed_in_checkpoint(finished2, tmp_path)
+    r = run_fsi(["--resume", out], nprocs=2, timeout=120)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s, ref = (json.loads((d / "summary.json").read_text()) for d in (out, finished2))
+    assert s["status"] == "ok" and s["steps"] == ref["steps"]
+    got, want = (np.loadtxt(d / "probes.csv", delimiter=",", skiprows=1) for d in (out, finished2))
+    assert got.shape == want.shape
+    assert np.allclose(got, want, rtol=1e-12, atol=0.0, equal_nan=True)
+
+
+@pytest.mark.mpi
+def test_two_rank_checkpoints_with_no_common_step_are_refused(finished2, tmp_path):
+    """No step that both ranks hold: one line naming each rank's steps, the folder as it was."""
+    out = _killed_in_checkpoint(finished2, tmp_path, keep_previous=False)
+    s0, s1 = (_step(out / "checkpoint" / f"rank000{r}.npz") for r in (0, 1))
+    assert s0 < s1
+    before = _listing(out)
+    line = runs.one_error_line(run_fsi(["--resume", out], nprocs=2, timeout=120))
+    assert "checkpoints of one step on every rank" in line and f"rank 0: [{s0}]" in line \
+        and f"rank 1: [{s1}]" in line, line
+    assert _listing(out) == before
 
 
 def test_failed_before_its_first_checkpoint_says_rerun(tmp_path):

@@ -29,7 +29,7 @@ and the coupler's ``Surface.fixed`` points do not move):
   closes the structure's energy balance (d/dt of the free DOFs' energy is v_c.R + v_f.g less
   the damping).  g is taken from the motion, not from the solver's equation, so that the
   balance also checks that the equation has the clamp's inertia (a stiff plate turned 90 deg:
-  closed to 5.8e-5 of the peak energy; 5.9e-3 with the inertia of the clamped DOFs left out).
+  closed to 3.4e-5 of the peak energy; 5.9e-3 with the inertia of the clamped DOFs left out).
 """
 from __future__ import annotations
 

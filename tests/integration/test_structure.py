@@ -20,6 +20,7 @@ from mpi4py import MPI
 
 from fsi.case import CaseError, Geometry, Load, StructureConfig
 from fsi.structure.solver import StructureSolver
+from support.factories import structure_step
 
 REPO = Path(__file__).resolve().parents[2]
 L, H, E, NU, RHO = 0.079, 0.005, 10.0e6, 0.4, 1100.0
@@ -152,9 +153,10 @@ def free_vibration(integrator, zeta, periods=3.25, per_period=40, degree=2):
     S = StructureSolver(gate(degree, loads=load, zeta=zeta, integrator=integrator),
                         (0.0, 0.0), MPI.COMM_WORLD)
     dt = 1.0 / f1_euler_bernoulli() / per_period
+    st = structure_step(S)
     ts, xs = [0.0], [S.probe(TIP, "displacement", "x")]
     for n in range(int(periods * per_period)):
-        S.step(dt, (n + 1) * dt)
+        st.step(dt, (n + 1) * dt)
         ts.append((n + 1) * dt)
         xs.append(S.probe(TIP, "displacement", "x"))
     return np.array(ts), np.array(xs) - x_st, S
@@ -184,7 +186,7 @@ def test_first_frequency(integrator):
     """First natural frequency from the tip signal (mean spacing of the zero crossings of
     x - x_st over 3 periods, dt = T/40) vs 1.8751^2/(2 pi) sqrt(E'I/(rho A L^4)) = 13.46 Hz:
     within 2 %.  The eigenvalue of (K0, M) too: within 2 %, and the signal within 1 % of
-    it.  Measured: eigen +0.17 %; signal -0.33 % (Newmark), -0.23 % (Wilson)."""
+    it.  Measured: eigen +0.16 %; signal -0.05 % (Newmark), -0.24 % (Wilson)."""
     t, y, S = free_vibration(integrator, 0.0)
     zc = crossings(t, y)
     f_sig = 0.5 / np.mean(np.diff(zc))
@@ -226,9 +228,9 @@ def _first_peak(zeta, material="saint_venant_kirchhoff", dt=1.0e-4, t_end=0.06):
     quarter period): largest tip deflection up to t_end (the first peak, near 0.045 s)."""
     load = [Load("left", (1100.0, 0.0), 0.02)]
     S = StructureSolver(gate(loads=load, zeta=zeta, material=material), (0.0, 0.0), MPI.COMM_WORLD)
-    peak = 0.0
+    peak, st = 0.0, structure_step(S)
     for n in range(int(round(t_end / dt))):
-        S.step(dt, (n + 1) * dt)
+        st.step(dt, (n + 1) * dt)
         peak = max(peak, S.probe(TIP, "displacement", "x"))
     return peak
 
@@ -247,29 +249,36 @@ def test_damping_objective_at_large_rotation():
 
 
 def test_newton_modes_agree():
-    """Modified Newton with factor reuse ("auto") and full Newton give the same trajectory
-    (dt = 2e-5 s as in a coupled run, 40 steps, zeta = 2 %, gravity): within 1e-8 of the
-    amplitude; "auto" factorises once."""
+    """The structure's step keeps K's factorisation across iterations and steps (modified
+    Newton, TangentPolicy) and gives the trajectory of full Newton (a fresh tangent every
+    iteration), dt = 2e-5 s as in a coupled run, 40 steps, zeta = 2 %, gravity: within 1e-8
+    of the amplitude; the modified Newton factorises once."""
+    from fsi.coupling.newton import TangentPolicy
     load = [Load("bottom", (20.0, 0.0), 0.0)]
     res = {}
-    for mode in ("auto", "full"):
-        S = StructureSolver(gate(loads=load, zeta=0.02), (0.0, -9.81), MPI.COMM_WORLD, newton=mode)
+    for mode in ("modified", "full"):
+        S = StructureSolver(gate(loads=load, zeta=0.02), (0.0, -9.81), MPI.COMM_WORLD)
+        st = structure_step(S)
+        if mode == "full":
+            st.newton.tangent = TangentPolicy(True)
         xs = []
         for n in range(40):
-            S.step(2e-5, (n + 1) * 2e-5)
+            st.step(2e-5, (n + 1) * 2e-5)
             xs.append(S.probe(TIP, "displacement", "x"))
-        res[mode] = (np.array(xs), S.counts["factorisations"])
-    a, b = res["auto"][0], res["full"][0]
-    print("factorisations", {m: r[1] for m, r in res.items()})
+        res[mode] = (np.array(xs), st.system.calls["factorisations"])
+    a, b = res["modified"][0], res["full"][0]
+    print("factorisations", {m: r[1] for m, r in res.items()}, "difference",
+          np.max(np.abs(a - b)) / np.max(np.abs(b)))
     assert np.max(np.abs(a - b)) <= 1e-8 * np.max(np.abs(b))
-    assert res["auto"][1] == 1
+    assert res["modified"][1] == 1 and res["full"][1] > 40
 
 
 # ----------------------------------------------------------------------------- coupling API
 def test_step_parts_and_nodal_forces():
     """A loop over begin_step / assemble / (own MUMPS solve) / apply_increment / end_step,
     with the tip traction given as nodal forces through add_nodal_forces instead of a load,
-    reproduces step() with the traction load: within 1e-9 of the amplitude.  K_eff has unit
+    reproduces the structure's step (support.factories.structure_step: the coupled Newton on
+    no contact rows, newton_tol 1e-12) with the traction load: within 1e-9 of the amplitude.  K_eff has unit
     rows on clamped DOFs and r is zero there."""
     from petsc4py import PETSc
     load = [Load("bottom", (20.0, 0.0), 0.0)]
@@ -284,8 +293,9 @@ def test_step_parts_and_nodal_forces():
     ksp.getPC().setType("lu")
     ksp.getPC().setFactorSolverType("mumps")
     dt = 1e-3
+    st = structure_step(A)
     for n in range(10):
-        A.step(dt, (n + 1) * dt)
+        st.step(dt, (n + 1) * dt)
         B.begin_step(dt, (n + 1) * dt)
         for it in range(20):
             K, r = B.assemble()
@@ -311,7 +321,7 @@ def test_surface():
     interior nodes of the top edge (129 points, 128 segments), normals (dy, -dx)/l pointing
     out of the rectangle, dofs consistent with the probes after a step."""
     S = StructureSolver(gate(loads=[Load("bottom", (20.0, 0.0), 0.0)]), (0.0, 0.0), MPI.COMM_WORLD)
-    S.step(2e-3, 2e-3)
+    structure_step(S).step(2e-3, 2e-3)
     s = S.surface()
     assert s.points.shape == (129, 2) and s.segments.shape == (128, 2)
     assert s.fixed.sum() == 2                                # the two top corners
@@ -331,25 +341,30 @@ def test_surface():
 # ----------------------------------------------------------------------------- state, frames
 @pytest.mark.parametrize("integrator", ["newmark", "wilson"])
 def test_checkpoint_bitwise(integrator):
-    """get_state after 6 steps, set_state into a fresh solver, 6 more steps: bitwise the
-    same probes as the uninterrupted run (modified Newton included)."""
+    """get_state of the structure and of its step's Newton (the tangent policy's counters and
+    the factorised tangent) after 6 steps, set_state into a fresh solver and step, 6 more
+    steps: bitwise the same probes as the uninterrupted run (modified Newton included)."""
     load = [Load("bottom", (20.0, 0.0), 0.0)]
     cfg = gate(loads=load, zeta=0.02, integrator=integrator)
     A = StructureSolver(cfg, (0.0, -9.81), MPI.COMM_WORLD)
+    sa = structure_step(A)
     dt = 1e-3
     for n in range(6):
-        A.step(dt, (n + 1) * dt)
+        sa.step(dt, (n + 1) * dt)
     state = {k: v.copy() for k, v in A.get_state().items()}
+    nstate = {k: v.copy() for k, v in sa.get_state().items()}
     ra = []
     for n in range(6, 12):
-        A.step(dt, (n + 1) * dt)
+        sa.step(dt, (n + 1) * dt)
         ra.append((A.probe(TIP, "displacement", "x"), A.probe(TIP, "velocity", "x")))
     B = StructureSolver(cfg, (0.0, -9.81), MPI.COMM_WORLD)
     B.set_state(state)
+    sb = structure_step(B)
+    sb.set_state(nstate)
     assert B.steps == 6 and abs(B.t - 6 * dt) < 1e-15
     rb = []
     for n in range(6, 12):
-        B.step(dt, (n + 1) * dt)
+        sb.step(dt, (n + 1) * dt)
         rb.append((B.probe(TIP, "displacement", "x"), B.probe(TIP, "velocity", "x")))
     assert ra == rb
 
@@ -361,7 +376,7 @@ def test_write_frame(tmp_path):
     import meshio
     S = StructureSolver(gate(loads=[Load("bottom", (2000.0, 0.0), 0.0)]), (0.0, 0.0), MPI.COMM_WORLD)
     S.write_frame(0.0, str(tmp_path), 0)
-    S.step(5e-3, 5e-3)
+    structure_step(S).step(5e-3, 5e-3)
     S.write_frame(5e-3, str(tmp_path), 1)
     assert sorted(p.name for p in tmp_path.glob("structure_*.xdmf")) == ["structure_00000.xdmf", "structure_00001.xdmf"]
     with meshio.xdmf.TimeSeriesReader(str(tmp_path / "structure_00001.xdmf")) as r:
@@ -431,6 +446,7 @@ MPI_SCRIPT = """
 import sys, numpy as np
 from mpi4py import MPI
 from fsi.case import Geometry, Load, StructureConfig
+from fsi.coupling.structure_step import StructureStep
 from fsi.structure.solver import StructureSolver
 out = sys.argv[1]
 rows = []
@@ -440,8 +456,9 @@ for integ in ("newmark", "wilson"):
         newton_max_iter=25, geometry=Geometry((0.1, 0.0), (0.105, 0.079), (4, 30), 2, ("top",), None),
         loads=[Load("bottom", (50.0, 0.0), 0.002), Load("right", (0.0, 5.0), 0.0)])
     S = StructureSolver(cfg, (0.0, -9.81), MPI.COMM_WORLD)
+    st = StructureStep(S, S.comm, cfg.newton_tol, cfg.newton_max_iter)
     for n in range(15):
-        S.step(1e-3, (n + 1) * 1e-3)
+        st.step(1e-3, (n + 1) * 1e-3)
         rows.append([S.probe(p, q, c) for p in ((0.1025, 0.0), (0.1, 0.04), (0.105, 0.07))
                      for q in ("displacement", "velocity") for c in ("x", "y")])
     rows.append(list(S.natural_frequencies) + [0.0] * 10)

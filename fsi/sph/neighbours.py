@@ -11,11 +11,22 @@ Nothing here knows any physics.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 MAX_CELLS = 8_000_000      # beyond this the cells are enlarged (runaway particle far away)
+
+
+class Cells(NamedTuple):
+    """A grid as the numba kernels take it: cells csx x csy from (x0, y0), ncx x ncy of them."""
+    x0: float
+    y0: float
+    csx: float
+    csy: float
+    ncx: int
+    ncy: int
 
 
 class Grid:
@@ -38,8 +49,8 @@ class Grid:
     def ncells(self):
         return self.ncx * self.ncy
 
-    def params(self):
-        return self.x0, self.y0, self.csx, self.csy, self.ncx, self.ncy
+    def params(self) -> Cells:
+        return Cells(self.x0, self.y0, self.csx, self.csy, self.ncx, self.ncy)
 
 
 @njit(error_model="numpy", cache=True)

@@ -156,12 +156,13 @@ def _band_range(col, ix, nc, ncx):
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy, ncx, ncy,
-              h, m, alpha, beta, kdiff, gdx, gdy, nu2, rho0, b, c0, gamma, kick, dt, gx, gy, vh,
-              rhoh, v, a, rho, drho, p, xs, p_last, rho_last, nthreads, ctr):
+def pair_rows(src, order, start, nreal, nb, cells, k, kdiff, nu2, kick, dt, vh, rhoh, out, nthreads, ctr):
     """The pair loop: rates of the owned particles (Eq. 5-10, density diffusion, laminar
     viscosity: :func:`_row_sums`; kdiff, nu2 None when off) and the final kick.  Sources
-    [0, nb) are fluid (owned, halo), [nb, ...) wall mirror images.
+    src = (x, y, vx, vy, rho): [0, nb) fluid (owned, halo), [nb, ...) wall mirror images;
+    cells: the cell list's grid (:class:`fsi.sph.neighbours.Cells`); k: the model's constants
+    (:class:`fsi.sph.constants.Constants`); out = (v, a, rho, drho, p, xs, p_last, rho_last),
+    the state the kick writes.
 
     Cells are csx = h wide and csy = 2h high.  For each cell row (one thread per row) the
     sources of the rows around it are copied once into packed buffers *column by column*, so
@@ -180,6 +181,10 @@ def pair_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy,
     into the verlet scheme's (the same with rhoh None: rho^{n+1} already in rho, the density
     rate of this pass unused: pass kdiff None); with 0 a = rates + g, drho and xs (the XSPH
     sum) are stored (the evaluation at rest of the initial state)."""
+    sx, sy, svx, svy, srho = src
+    x0, y0, csx, csy, ncx, ncy = cells
+    h, m, rho0, b, c0, gamma, alpha, beta, gdx, gdy, gx, gy = k
+    v, a, rho, drho, p, xs, p_last, rho_last = out
     invh = 1.0 / h
     ad = alpha_d(h)
     ad_h2 = ad * invh * invh
@@ -249,12 +254,14 @@ def _density_row(buf, j0, j1, xi, yi, vxi, vyi, rhoi, si, invh, ad_h2, m, kdiff,
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def density_rows(sx, sy, svx, svy, srho, order, start, nreal, nb, x0, y0, csx, csy, ncx, ncy,
-                 h, m, kdiff, gdx, gdy, rho0, c0, gamma, dt, rho, drho, nthreads, ctr):
+def density_rows(src, order, start, nreal, nb, cells, k, kdiff, dt, rho, drho, nthreads, ctr):
     """Pass 1 of the verlet scheme (fsi.sph.integrate): drho[i] = the density rate of owned
     particle i (Eq. 5 + density diffusion, :func:`_density_row`) from the sources as they are
-    (x^{n+1}, v^{1/2}, rho^n) and rho[i] = srho[i] + dt drho[i].  The row packing and band
-    ranges of :func:`pair_rows`, without the pressure (b None)."""
+    (x^{n+1}, v^{1/2}, rho^n) and rho[i] = srho[i] + dt drho[i].  The arguments, the row
+    packing and band ranges of :func:`pair_rows`, without the pressure (b None)."""
+    sx, sy, svx, svy, srho = src
+    x0, y0, csx, csy, ncx, ncy = cells
+    h, m, rho0, _, c0, gamma, _, _, gdx, gdy, _, _ = k
     invh = 1.0 / h
     ad_h2 = alpha_d(h) * invh * invh
     nc = int(math.ceil(2.0 * h / csx - 1e-12))

@@ -29,6 +29,7 @@ import numpy as np
 
 from fsi.plumbing import allreduce
 from fsi.sph import decomposition, integrate, neighbours, parallel, pipeline, rates, walls as wallmod
+from fsi.sph.constants import Constants
 from fsi.sph.equations import tait_b, tait_density_np, tait_pressure_np
 from fsi.sph.probes import FluidProbes
 from fsi.sph.queries import FluidQueries
@@ -120,6 +121,9 @@ class FluidSolver(SourceArrays, WallMotion, FluidQueries, FluidState, FluidProbe
         self.kdiff = 2.0 * self.delta * self.h * self.c0 if self.delta > 0 else None
         self.gdiff = 0.5 * self.g if self.diffusion_form == "fourtakas" else np.zeros(2)
         self.nu2 = 2.0 * self.nu if self.nu > 0 else None
+        self.consts = Constants(self.h, self.mass, self.rho0, self.B, self.c0, self.gamma, self.alpha,
+                                self.beta, float(self.gdiff[0]), float(self.gdiff[1]), float(self.g[0]),
+                                float(self.g[1]))
         self.hydrostatic_walls = getattr(fluid, "wall_pressure", "mirror") == "hydrostatic"
         self.integrator = getattr(fluid, "integrator", "leapfrog")
         if self.integrator not in integrate.INTEGRATORS:
@@ -206,11 +210,9 @@ class FluidSolver(SourceArrays, WallMotion, FluidQueries, FluidState, FluidProbe
             a, drho, xs = out
             v = a; rho = p = p_last = rho_last = drho          # unused (same types)
         t25 = time.perf_counter()
-        rates.pair_rows(self._sx, self._sy, self._svx, self._svy, self._srho, order, start, n, nb,
-                        *grid.params(), self.h, self.mass, self.alpha, self.beta, kdiff,
-                        self.gdiff[0], self.gdiff[1], self.nu2, self.rho0, self.B, self.c0, self.gamma,
-                        kick, float(dt), self.g[0], self.g[1], vh, rhoh, v, a, rho, drho, p, xs,
-                        p_last, rho_last, T, parallel.counter())
+        rates.pair_rows(self._src(), order, start, n, nb, grid.params(), self.consts, kdiff, self.nu2,
+                        kick, float(dt), vh, rhoh, (v, a, rho, drho, p, xs, p_last, rho_last), T,
+                        parallel.counter())
         t3 = time.perf_counter()
         td["density"] += t25 - t2
         self._order, self._start, self._grid, self._nreal, self._nb = order, start, grid, n, nb
@@ -222,10 +224,8 @@ class FluidSolver(SourceArrays, WallMotion, FluidQueries, FluidState, FluidProbe
         """Pass 1 of the verlet scheme (fsi.sph.integrate): rho^{n+1} = rho^n + dt drho/dt of
         the owned particles into rho, drho, then the sources' densities brought to it: owned,
         halo (exchanged again: the same rows, x unchanged) and the wall images."""
-        rates.density_rows(self._sx, self._sy, self._svx, self._svy, self._srho, order, start, n, nb,
-                           *grid.params(), self.h, self.mass, self.kdiff, self.gdiff[0], self.gdiff[1],
-                           self.rho0, self.c0, self.gamma, float(dt), rho, drho, parallel.nthreads(),
-                           parallel.counter())
+        rates.density_rows(self._src(), order, start, n, nb, grid.params(), self.consts, self.kdiff,
+                           float(dt), rho, drho, parallel.nthreads(), parallel.counter())
         self._srho[:n] = rho[:n]
         if nb > n:
             halo = self.decomp.halo(np.column_stack([self._sx[:n], self._srho[:n]]))

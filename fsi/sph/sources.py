@@ -42,6 +42,10 @@ class SourceArrays:
         self._scell = np.empty(cap, np.int64)
         self._cap = cap
 
+    def _src(self):
+        """The source arrays as the kernels take them: (x, y, vx, vy, rho)."""
+        return self._sx, self._sy, self._svx, self._svy, self._srho
+
     def _add_halo(self, n, halo=None):
         """MPI: append the halo copies (x, v*, rho* of other ranks' particles within 2h of this
         slab; exchanged here unless given) after the n owned sources; returns the number of

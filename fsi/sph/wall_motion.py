@@ -27,10 +27,8 @@ class WallMotion:
         """Power of the moving walls on this rank's fluid at the last evaluation (fsi.sph.wall_power)."""
         if not self._moving:
             return 0.0
-        return wall_power(self._sx, self._sy, self._svx, self._svy, self._srho, self._swx, self._swy,
-                          self._nreal, self._nb, self._order, self._start, *self._grid.params(),
-                          self._mseg, self.h, self.mass, self.rho0, self.B, self.c0, self.gamma,
-                          self.alpha, self.beta, self.nu2)
+        return wall_power(self._src(), self._swx, self._swy, self._nreal, self._nb, self._order, self._start,
+                          self._grid.params(), self._mseg, self.consts, self.nu2)
 
     def wall_points(self, t: float | None = None) -> list:
         """Every wall's points at time t (default: the state's time)."""

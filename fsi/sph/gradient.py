@@ -14,8 +14,7 @@ from fsi.sph.kernel import alpha_d, f_of_q
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
-def sph_gradient(idx, want_p, sx, sy, srho, order, start, nb, x0, y0, csx, csy, ncx, ncy, h, m,
-                 rho0, b, gamma):
+def sph_gradient(idx, want_p, src, order, start, nb, cells, model):
     """Renormalised SPH gradient at the sources idx (owned particles: source i is owned
     particle i) of f = P = Tait(rho) (want_p) or f = rho (Eq. 22), over the fluid sources only
     (owned and halo, j < nb; mirror images excluded), through the cell list (order, start) of
@@ -24,7 +23,11 @@ def sph_gradient(idx, want_p, sx, sy, srho, order, start, nb, x0, y0, csx, csy, 
         L_i = [sum_j V_j (x_j - x_i) (x) grad_i W_ij]^-1
     (falls back to the plain sum when the matrix is singular, e.g. a particle with fewer than
     two neighbours).  Serial: it serves the few particles in the contact layer, and reads the
-    unsorted sources by index (no O(N) pass)."""
+    unsorted sources by index (no O(N) pass).  src, cells and the model's constants as
+    :func:`fsi.sph.rates.pair_rows` takes them."""
+    sx, sy, _, _, srho = src
+    x0, y0, csx, csy, ncx, ncy = cells
+    h, m, rho0, b, _, gamma, _, _, _, _, _, _ = model
     invh = 1.0 / h
     ad_h2 = alpha_d(h) * invh * invh
     ny_ = int(math.ceil(2.0 * h / csy)); nx_ = int(math.ceil(2.0 * h / csx))
@@ -39,8 +42,8 @@ def sph_gradient(idx, want_p, sx, sy, srho, order, start, nb, x0, y0, csx, csy, 
         for row in range(max(cy - ny_, 0), min(cy + ny_, ncy - 1) + 1):
             k0 = start[row * ncx + max(cx - nx_, 0)]
             k1 = start[row * ncx + min(cx + nx_, ncx - 1) + 1]
-            for k in range(k0, k1):
-                j = order[k]
+            for kk in range(k0, k1):
+                j = order[kk]
                 if j >= nb:
                     continue
                 dx = xi - sx[j]; dy = yi - sy[j]

@@ -51,8 +51,8 @@ class FluidQueries:
         idx = np.asarray(idx, dtype=np.int64).reshape(-1)
         if idx.size == 0:
             return np.zeros((0, 2))
-        return sph_gradient(idx, field == "p", self._sx, self._sy, self._srho, self._order, self._start,
-                            self._nb, *self._grid.params(), self.h, self.mass, self.rho0, self.B, self.gamma)
+        return sph_gradient(idx, field == "p", self._src(), self._order, self._start, self._nb,
+                            self._grid.params(), self.consts)
 
     def taylor_gradients(self, idx) -> tuple[np.ndarray, np.ndarray]:
         """(∇ρ, ∇p) at owned particles ``idx`` for the Taylor correction of a relocation

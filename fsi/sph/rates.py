@@ -156,11 +156,11 @@ def _band_range(col, ix, nc, ncx):
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def pair_rows(src, order, start, nreal, nb, cells, k, kdiff, nu2, kick, dt, vh, rhoh, out, nthreads, ctr):
+def pair_rows(src, order, start, nreal, nb, cells, model, kdiff, nu2, kick, dt, vh, rhoh, out, nthreads, ctr):
     """The pair loop: rates of the owned particles (Eq. 5-10, density diffusion, laminar
     viscosity: :func:`_row_sums`; kdiff, nu2 None when off) and the final kick.  Sources
     src = (x, y, vx, vy, rho): [0, nb) fluid (owned, halo), [nb, ...) wall mirror images;
-    cells: the cell list's grid (:class:`fsi.sph.neighbours.Cells`); k: the model's constants
+    cells: the cell list's grid (:class:`fsi.sph.neighbours.Cells`); model: the model's constants
     (:class:`fsi.sph.constants.Constants`); out = (v, a, rho, drho, p, xs, p_last, rho_last),
     the state the kick writes.
 
@@ -183,7 +183,7 @@ def pair_rows(src, order, start, nreal, nb, cells, k, kdiff, nu2, kick, dt, vh, 
     sum) are stored (the evaluation at rest of the initial state)."""
     sx, sy, svx, svy, srho = src
     x0, y0, csx, csy, ncx, ncy = cells
-    h, m, rho0, b, c0, gamma, alpha, beta, gdx, gdy, gx, gy = k
+    h, m, rho0, b, c0, gamma, alpha, beta, gdx, gdy, gx, gy = model
     v, a, rho, drho, p, xs, p_last, rho_last = out
     invh = 1.0 / h
     ad = alpha_d(h)
@@ -254,14 +254,14 @@ def _density_row(buf, j0, j1, xi, yi, vxi, vyi, rhoi, si, invh, ad_h2, m, kdiff,
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def density_rows(src, order, start, nreal, nb, cells, k, kdiff, dt, rho, drho, nthreads, ctr):
+def density_rows(src, order, start, nreal, nb, cells, model, kdiff, dt, rho, drho, nthreads, ctr):
     """Pass 1 of the verlet scheme (fsi.sph.integrate): drho[i] = the density rate of owned
     particle i (Eq. 5 + density diffusion, :func:`_density_row`) from the sources as they are
     (x^{n+1}, v^{1/2}, rho^n) and rho[i] = srho[i] + dt drho[i].  The arguments, the row
     packing and band ranges of :func:`pair_rows`, without the pressure (b None)."""
     sx, sy, svx, svy, srho = src
     x0, y0, csx, csy, ncx, ncy = cells
-    h, m, rho0, _, c0, gamma, _, _, gdx, gdy, _, _ = k
+    h, m, rho0, _, c0, gamma, _, _, gdx, gdy, _, _ = model
     invh = 1.0 / h
     ad_h2 = alpha_d(h) * invh * invh
     nc = int(math.ceil(2.0 * h / csx - 1e-12))
@@ -298,41 +298,45 @@ def density_rows(src, order, start, nreal, nb, cells, k, kdiff, dt, rho, drho, n
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
-def image_densities(srho, nb, nimg, hydrostatic, sx, sy, gx, gy, rho0, b, gamma):
+def image_densities(srho, nb, nimg, hydrostatic, sx, sy, model):
     """The densities of the wall mirror images from their originals' (the images follow the nb
     base sources in base order, :func:`fsi.sph.pipeline.place`): the original's density
     (a mirror image) or, with ``hydrostatic``, :func:`hydrostatic_images`'s."""
     if hydrostatic:
-        hydrostatic_images(sx, sy, srho, nb, nimg, gx, gy, rho0, b, gamma)
+        hydrostatic_images(sx, sy, srho, nb, nimg, model)
         return
     o = nb
     for i in range(nb):
         ri = srho[i]
-        for k in range(nimg[i]):
+        for _ in range(nimg[i]):
             srho[o] = ri
             o += 1
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
-def hydrostatic_images(sx, sy, srho, nb, nimg, gx, gy, rho0, b, gamma):
+def hydrostatic_images(sx, sy, srho, nb, nimg, model):
     """Give every wall mirror image the hydrostatic density at its place
     (:func:`fsi.sph.equations.hydrostatic_image_density`).  The images follow the nb base
     sources, those of base source i (nimg[i] of them) together and in base order
-    (:func:`fsi.sph.pipeline.place`), which gives each image its original."""
+    (:func:`fsi.sph.pipeline.place`), which gives each image its original.  model: the model's
+    constants (:class:`fsi.sph.constants.Constants`)."""
+    rho0, b, gamma, gx, gy = model.rho0, model.b, model.gamma, model.gx, model.gy
     o = nb
     for i in range(nb):
         xi = sx[i]; yi = sy[i]; ri = srho[i]
-        for k in range(nimg[i]):
+        for _ in range(nimg[i]):
             srho[o] = hydrostatic_image_density(ri, gx * (sx[o] - xi) + gy * (sy[o] - yi), rho0, b,
                                                 gamma)
             o += 1
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
-def sorted_sources(sx, sy, svx, svy, srho, order, nreal, nb, rho0, b, c0, gamma):
+def sorted_sources(src, order, nreal, nb, model):
     """The sources in cell order :
     x, y, vx, vy, rho, P/rho^2, c, orig (owned index, -1 halo, -2 mirror) and pos (source ->
     sorted position); for :func:`count_neighbours`."""
+    sx, sy, svx, svy, srho = src
+    rho0, b, c0, gamma = model.rho0, model.b, model.c0, model.gamma
     n = order.shape[0]
     ox = np.empty(n); oy = np.empty(n); ovx = np.empty(n); ovy = np.empty(n)
     orho = np.empty(n); opr = np.empty(n); oc = np.empty(n)

@@ -193,8 +193,7 @@ class FluidSolver(SourceArrays, WallMotion, FluidQueries, FluidState, FluidProbe
                        moff, self.seg,
                        self.adj, 2.0 * self.h, *grid.params(), self._scell, T, parallel.counter())
         if self.hydrostatic_walls and nm:
-            rates.hydrostatic_images(self._sx, self._sy, self._srho, nb, self._nimg, self.g[0], self.g[1],
-                                     self.rho0, self.B, self.gamma)
+            rates.hydrostatic_images(self._sx, self._sy, self._srho, nb, self._nimg, self.consts)
         t1 = time.perf_counter()
         order, start = neighbours.counting_order(self._scell, ns, grid.ncells)
         t2 = time.perf_counter()
@@ -231,13 +230,12 @@ class FluidSolver(SourceArrays, WallMotion, FluidQueries, FluidState, FluidProbe
             halo = self.decomp.halo(np.column_stack([self._sx[:n], self._srho[:n]]))
             self._srho[n:nb] = halo[:, 1]
         rates.image_densities(self._srho, nb, self._nimg, self.hydrostatic_walls, self._sx, self._sy,
-                              self.g[0], self.g[1], self.rho0, self.B, self.gamma)
+                              self.consts)
 
     def _sources(self):
         """The sources of the last evaluation in cell order (rates.sorted_sources), cached."""
         if self._S is None:
-            self._S = rates.sorted_sources(self._sx, self._sy, self._svx, self._svy, self._srho, self._order,
-                                           self._nreal, self._nb, self.rho0, self.B, self.c0, self.gamma)
+            self._S = rates.sorted_sources(self._src(), self._order, self._nreal, self._nb, self.consts)
         return self._S
 
     def _evaluate(self, a, drho, xs):

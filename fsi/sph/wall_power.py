@@ -15,7 +15,7 @@ from fsi.sph.kernel import alpha_d, f_of_q
 
 
 @njit(fastmath=True, error_model="numpy", cache=True)
-def wall_power(src, swx, swy, n, nb, order, start, cells, mseg, k, nu2):
+def wall_power(src, swx, swy, n, nb, order, start, cells, mseg, model, nu2):
     """Power (W per m of width) the moving walls deliver to the fluid at the last rate evaluation:
 
         P = sum_i sum_k F_ik . w_k,
@@ -33,13 +33,13 @@ def wall_power(src, swx, swy, n, nb, order, start, cells, mseg, k, nu2):
     of a wall moving along its face the part that is left does work (the first 10 ms of the
     lifting gate, 4 mm: W = -0.036 J/m against a stored-energy change of -0.012 J/m).  mseg: the
     moving segments, to skip the particles farther than 2h from all of them.  The sources
-    src = (x, y, vx, vy, rho), cells and the model's constants k as :func:`fsi.sph.rates.pair_rows`
+    src = (x, y, vx, vy, rho), cells and the model's constants as :func:`fsi.sph.rates.pair_rows`
     takes them."""
     if mseg.shape[0] == 0 or n == 0:
         return 0.0
     sx, sy, svx, svy, srho = src
     x0, y0, csx, csy, ncx, ncy = cells
-    h, m, rho0, b, c0, gamma, alpha, beta, _, _, _, _ = k
+    h, m, rho0, b, c0, gamma, alpha, beta, _, _, _, _ = model
     R = 2.0 * h
     invh = 1.0 / h
     ad_h2 = alpha_d(h) * invh * invh

@@ -2,7 +2,8 @@
 
 ``Coupler(cfg, S, F, comm, dt)`` talks to the structure and the fluid only through the
 protocols of fsi.interfaces (docs/INTERFACES.md).  ``step(dt, t_new)`` is called after
-``F.step(dt)`` and replaces ``S.step``:
+``F.step(dt)`` and is the structure's step (alone, a structure steps through
+structure_step.StructureStep, the same Newton with no contact rows):
 
 1. **detect** — ``S.begin_step`` (integrator predictor); the particles with φ < |d| among
    the candidates of the fluid's cell list near the predicted wetted surface (contact.py,

@@ -2,7 +2,7 @@
 
 ``Algebra`` holds the effective tangent K_eff, the consistent mass M and the tangent at rest
 K0 (one sparsity pattern, made from the tangent form), the residual and increment vectors,
-and a MUMPS LU of K_eff for the structure's own Newton.  Every assembly goes into these
+and a MUMPS LU of K_T for the static load stepping (newton.py).  Every assembly goes into these
 objects (fem_helpers' assemble-into calls, no allocation per call); vector and scalar forms
 of a structure that is whole on this rank are evaluated by their FFCx kernels from numba
 (fsi.structure.assembly.CellForm) when ``cell_kernels`` is set.  A ``Timers``

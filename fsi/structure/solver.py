@@ -11,8 +11,9 @@ The solver is assembled from parts, each in its own module:
     output.py    probes at material points, XDMF frames
     modal.py     the first natural frequencies (K0, M), for the damping fit
 
-For the coupling (one step split in parts, the protocol fsi.interfaces.Structure; ``step``
-is this loop with the solver's own Newton)::
+A dynamic step is split in parts (the protocol fsi.interfaces.Structure), and the Newton
+around them is the coupled one, also for the structure alone (fsi.coupling.structure_step:
+the coupled step with no contact rows)::
 
     S.begin_step(dt, t_new)            # predictor U0 = u_n + dt v_n
     while not converged:
@@ -25,11 +26,9 @@ The unknown is always U = u_{n+1}: ``surface()`` and the probes see u_{n+1}.  Wi
 Wilson-theta the equation (and so r) holds at ``S.equation_time`` = t_n + theta dt.
 ``assemble(matrix=False)`` refreshes r only.  Per Newton iteration the cost is one vector
 assembly of the dynamic residual (in a coupled run by the form's generated kernel from
-numba, fsi.structure.assembly) and one back-substitution; the tangent is re-assembled and
-re-factorised only when needed (``newton``): ``"full"`` every iteration; ``"auto"`` (dynamics)
-a modified Newton that keeps the last factorisation, also across steps, and refreshes it when
-an iteration reduces the residual by less than ``refactor_ratio``, when dt changes, and at
-the first step.  Static analysis (``solve_static``) uses full Newton.
+numba, fsi.structure.assembly) and one back-substitution; when the tangent is re-assembled
+is the coupled Newton's choice (fsi.coupling.newton.TangentPolicy).  Static analysis
+(``solve_static``, newton.py) has its own full Newton on K_T without inertia.
 """
 from __future__ import annotations
 
@@ -55,16 +54,12 @@ class StructureSolver:
     """See INTERFACES.md.  All methods are collective."""
 
     def __init__(self, cfg, gravity=(0.0, 0.0), comm=None, analysis: str = "dynamic", *,
-                 newton: str | None = None, refactor_ratio: float = 0.1,
                  eigen_method: str = "auto", jit_options: dict | None = None,
                  cell_kernels: bool = False, timers=None):
         self.cfg, self.comm = cfg, comm if comm is not None else MPI.COMM_WORLD
         if analysis not in ("dynamic", "static"):
             raise ValueError(f"analysis {analysis!r}")
-        self.analysis, self.newton = analysis, newton or ("auto" if analysis == "dynamic" else "full")
-        if self.newton not in ("auto", "full"):
-            raise ValueError(f"newton {self.newton!r}: 'auto' or 'full'")
-        self.refactor_ratio, self.eigen_method = refactor_ratio, eigen_method
+        self.analysis, self.eigen_method = analysis, eigen_method
         self._space()
         self._clamp(analysis)
         fs = self.forms = sforms.elastic(cfg, self.V, self.mesh, self.mesh_data, self.u,
@@ -72,7 +67,7 @@ class StructureSolver:
         self.ueq, self._Ueq = fs.ueq, fs.ueq.x.array
         self.la = Algebra(fs, self.bcs, self._bc_local, self.comm, timers=timers)
         self.K, self.M, self.K0, self._r, self._dU = self.la.K, self.la.M, self.la.K0, self.la.r, self.la.dU
-        self._rstart, self.counts = self.la.rstart, self.la.counts
+        self._rstart = self.la.rstart
         self._f_grav = self._dead_load(fs.gravity)
         self._f_loads = [self._dead_load(f) for f in fs.tractions]
         self._f_ext = dynamics.DeadLoads(self._f_grav, self._f_loads, cfg.loads)     # f_ext(t)
@@ -93,7 +88,6 @@ class StructureSolver:
         self._feq = np.zeros(self._nown)
         self.works = WorkAccount(fs, self.la, self._f_ext, self.comm)
         self.t, self.steps, self.equation_time = 0.0, 0, 0.0
-        self._factor_dt = None              # dt of the current factorisation (None: none)
         self._dt, self._in_step, self._static_factor = None, False, None
         self._surface, self._frames = None, None
         self.probes = Probes(self.mesh, self.comm, {"displacement": self.u, "velocity": self.v,
@@ -224,7 +218,6 @@ class StructureSolver:
         self._assemble_residual()
         if matrix:
             self._assemble_tangent()
-            self._factor_dt = None          # the KSP's factor no longer matches K
         return self.K, self._r
 
     def add_nodal_forces(self, r: PETSc.Vec, dofs: np.ndarray, values: np.ndarray):
@@ -267,17 +260,9 @@ class StructureSolver:
                 "structure_gravitational": grav, "damping_dissipated": self.works.damping,
                 "external_work": self.works.external + (self._moving_clamp.work if self._moving_clamp else 0.0)}
 
-    # ==================================================================== solves
-    def step(self, dt: float, t_new: float) -> dict:
-        """One Newmark / Wilson-theta step t -> t_new with Newton (see ``newton``)."""
-        self.begin_step(dt, t_new)
-        it, res, refac = newton.solve(self, self.newton == "full", f"step to t = {t_new:g}")
-        self.end_step()
-        return {"newton_iterations": it, "residuals": res, "increments": self._last_increments,
-                "factorisations": refac}
-
+    # ==================================================================== static solve
     def solve_static(self, load_steps: int = 10, callback=None) -> dict:
-        """Load stepping with full Newton (newton.solve_static)."""
+        """Load stepping with full Newton (newton.solve_static; the static path only)."""
         return newton.solve_static(self, load_steps, callback)
 
     # ==================================================================== probes, surface, frames
@@ -310,17 +295,15 @@ class StructureSolver:
     # ==================================================================== checkpoint
     def state(self) -> StructureState:
         """The record to continue from (this rank's owned values; restore on the same ranks)."""
-        n, fs = self._nown, self.forms
+        n = self._nown
         return StructureState(
             u=self._U[:n].copy(), v=self._V[:n].copy(), a=self._A[:n].copy(), t=self.t, steps=self.steps,
-            factor_dt=self._factor_dt if isinstance(self._factor_dt, float) else 0.0,
-            factor_ueq=fs.uK.x.array[:n].copy(),
-            factor_veq=fs.vK.x.array[:n].copy() if self._damp else np.zeros(0),
             works=np.array([self.works.damping, self.works.external]),
             clamp=self._moving_clamp.get_state() if self._moving_clamp else np.zeros(0))
 
     def restore(self, st: StructureState) -> None:
-        """Set the state of ``st``; refactorise K_eff at its recorded point and step."""
+        """Set the state of ``st`` (the factorised tangent is the Newton's state:
+        StructureStep.set_state, Coupler's checkpoint part "newton")."""
         n = self._nown
         if len(st.u) != n:
             raise ValueError("structure state from a different partition (same number of ranks needed)")
@@ -331,20 +314,8 @@ class StructureSolver:
         self.works.damping, self.works.external = (float(x) for x in st.works)
         if self._moving_clamp is not None and len(st.clamp):
             self._moving_clamp.set_state(st.clamp, self)
-        self._factor_dt = None
-        if st.factor_dt > 0.0:
-            self._refactorise(st.factor_dt, st.factor_ueq, st.factor_veq)
         if self.ueq is not self.u:
             self._Ueq[:] = self._U
-
-    def _refactorise(self, dt: float, ueq: np.ndarray, veq: np.ndarray) -> None:
-        """Assemble and factorise K_eff of step dt at the point (ueq, veq) (owned values)."""
-        self._dt, self._static_factor = dt, None
-        self._set_equation(self.integrator.coefficients(dt))
-        fs = self.forms
-        self.la.tangent(fs.tangent_dyn if self._damp else fs.tangent, self._cm, ((fs.uK, ueq), (fs.vK, veq)))
-        self.la.factorise()
-        self._factor_dt = dt
 
     def get_state(self) -> dict:
         return self.state().to_arrays()                 # the checkpoint's named arrays

@@ -9,18 +9,14 @@ import numpy as np
 @dataclass
 class StructureState:
     """Everything a structure needs to continue a run bitwise: this rank's owned DOF values
-    of u, v, a; time and step count; the point and step of the current factorisation of
-    K_eff (``factor_dt`` 0: none), so that the modified Newton continues with the same
-    matrix; the accumulated damping and traction works; a moving clamp's record."""
+    of u, v, a; time and step count; the accumulated damping and traction works; a moving
+    clamp's record.  (The factorised tangent is the coupled Newton's, in its own state.)"""
 
     u: np.ndarray
     v: np.ndarray
     a: np.ndarray
     t: float = 0.0
     steps: int = 0
-    factor_dt: float = 0.0
-    factor_ueq: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    factor_veq: np.ndarray = field(default_factory=lambda: np.zeros(0))
     works: np.ndarray = field(default_factory=lambda: np.zeros(2))
     clamp: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -29,16 +25,12 @@ class StructureState:
         d = asdict(self)
         d["t"] = np.array([self.t])
         d["steps"] = np.array([self.steps], dtype=np.int64)
-        d["factor_dt"] = np.array([self.factor_dt])
         return d
 
     @classmethod
     def from_arrays(cls, d) -> "StructureState":
         return cls(u=np.asarray(d["u"]), v=np.asarray(d["v"]), a=np.asarray(d["a"]),
                    t=float(np.ravel(d["t"])[0]), steps=int(np.ravel(d["steps"])[0]),
-                   factor_dt=float(np.ravel(d.get("factor_dt", [0.0]))[0]),
-                   factor_ueq=np.asarray(d.get("factor_ueq", np.zeros(0))),
-                   factor_veq=np.asarray(d.get("factor_veq", np.zeros(0))),
                    works=np.asarray(d.get("works", np.zeros(2)), dtype=float),
                    clamp=np.asarray(d.get("clamp", np.zeros(0))))
 

@@ -40,7 +40,6 @@ class Algebra:
         self.tmp = self.K.createVecLeft()
         self.rstart = self.K.getOwnershipRange()[0]
         self.ksp = lu_ksp(comm, self.K, prefix="fsi_structure_")
-        self.counts = {"factorisations": 0, "solves": 0}
         self.cell_forms = {}
 
     def use_cell_kernels(self, V, on: bool) -> None:
@@ -105,12 +104,10 @@ class Algebra:
     def factorise(self) -> None:
         self.ksp.setOperators(self.K)
         self.ksp.setUp()
-        self.counts["factorisations"] += 1
 
     def solve(self) -> PETSc.Vec:
         """dU = K^-1 r with the last factorisation."""
         self.ksp.solve(self.r, self.dU)
-        self.counts["solves"] += 1
         return self.dU
 
     def mass_solve(self, b: np.ndarray) -> np.ndarray:

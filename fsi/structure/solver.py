@@ -88,7 +88,7 @@ class StructureSolver:
         self._feq = np.zeros(self._nown)
         self.works = WorkAccount(fs, self.la, self._f_ext, self.comm)
         self.t, self.steps, self.equation_time = 0.0, 0, 0.0
-        self._dt, self._in_step, self._static_factor = None, False, None
+        self._dt, self._static_factor = None, None
         self._surface, self._frames = None, None
         self.probes = Probes(self.mesh, self.comm, {"displacement": self.u, "velocity": self.v,
                                                     "acceleration": self.a})
@@ -172,7 +172,7 @@ class StructureSolver:
         self._sync_ueq()
         self.integrator.equation_load(self._f_ext, self._feq)
         self.equation_time = self.integrator.equation_time
-        self._in_step, self._static_factor = True, None
+        self._static_factor = None
         if self._moving_clamp is not None:
             self._moving_clamp.begin_step(self, t_new)
 
@@ -246,7 +246,6 @@ class StructureSolver:
         self.works.add_step(self._dt, self.t, self._t_new, ig.un, self._U, ig.vn, self._V, self._nown)
         self.t = self._t_new
         self.steps += 1
-        self._in_step = False
 
     def energy(self) -> dict:
         """Stored energies (J per unit width) and accumulated works:

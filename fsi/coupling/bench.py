@@ -146,11 +146,11 @@ def antoci(argv) -> None:
     ap.add_argument("--out", default="runs/bench_antoci")
     ap.add_argument("--only", default="", help="comma-separated run numbers (1-5) to run, default all")
     a = ap.parse_args(argv)
-    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    case = os.path.join(repo, "cases", "antoci_gate.toml")
+    from fsi.plumbing import REPO, child_env
+    case = os.path.join(REPO, "cases", "antoci_gate.toml")
     os.makedirs(a.out, exist_ok=True)
     fluid = _fluid_only(case, a.out)
-    env = dict(os.environ, PYTHONPATH=repo, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    env = child_env()
     picked = {int(k) for k in a.only.split(",") if k} or set(range(1, len(ANTOCI_RUNS) + 1))
     res = {}
     for k, (label, ranks, fluid_only, sets) in enumerate(ANTOCI_RUNS, 1):

@@ -7,7 +7,6 @@ checkpoint is resumed (``fsi.run --resume``), anything else is started afresh.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -16,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from fsi.plumbing import child_env
 
 REPO = Path(__file__).resolve().parents[2]
 CASES = REPO / "cases"
@@ -35,13 +36,6 @@ class RunSpec:
 
     def outdir(self, runs: Path) -> Path:
         return runs / self.case / self.label
-
-
-def _env():
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
-    env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-    return env
 
 
 def _command(spec: RunSpec, out: Path, resume: bool) -> list[str]:
@@ -77,7 +71,7 @@ def run(spec: RunSpec, runs: Path, log=print) -> dict:
     log(f"  {'resume' if resume else 'run   '} {out}  {' '.join(spec.overrides)}")
     t0 = time.perf_counter()
     with open(out / "run.log", "a") as fh:
-        r = subprocess.run(_command(spec, out, resume), cwd=REPO, env=_env(), stdout=fh, stderr=fh,
+        r = subprocess.run(_command(spec, out, resume), cwd=REPO, env=child_env(), stdout=fh, stderr=fh,
                            timeout=spec.timeout)
     if summary.is_file():
         s = json.loads(summary.read_text())

@@ -27,6 +27,7 @@ import json
 import os
 import shutil
 import zlib
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -141,16 +142,31 @@ class _Fields(dict):
                            f"{self.path} has no field {self.prefix}{key}; {_rerun(self.outdir)}")
 
 
-def _meta_step(path: str, outdir: str) -> int:
-    """The step a checkpoint file was written at (its ``__meta__`` only)."""
+@contextmanager
+def _opened(path: str, outdir: str):
+    """The checkpoint file ``path`` open (numpy's NpzFile); a missing file, or one that cannot
+    be read (truncated, damaged, not a checkpoint), raises :class:`CaseError` naming it."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            return int(json.loads(bytes(z["__meta__"]).decode())["steps"])
+            yield z
     except FileNotFoundError:
         raise CaseError("--resume", outdir, "a checkpoint on every rank", f"{path} is missing") from None
     except Exception as err:             # a truncated or damaged file: zipfile, zlib, numpy, json errors
         raise CaseError("--resume", outdir, "a readable checkpoint",
                         f"{path} is damaged ({type(err).__name__}: {err}); {_rerun(outdir)}") from None
+
+
+def _meta(z) -> dict:
+    meta = json.loads(bytes(z["__meta__"]).decode())
+    if not isinstance(meta, dict):
+        raise ValueError("its __meta__ is not a table")
+    return meta
+
+
+def _meta_step(path: str, outdir: str) -> int:
+    """The step a checkpoint file was written at (its ``__meta__`` only)."""
+    with _opened(path, outdir) as z:
+        return int(_meta(z)["steps"])
 
 
 def steps(outdir: str, rank: int) -> dict[int, str]:
@@ -182,27 +198,18 @@ def read(outdir: str, rank: int, step: int | None = None) -> tuple[dict, dict[st
             raise CaseError("--resume", outdir, f"a checkpoint of step {step} on every rank",
                             f"rank {rank} holds steps {sorted(held)}; {_rerun(outdir)}")
         path = held[step]
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            meta_raw = json.loads(bytes(z["__meta__"]).decode())
-            if not isinstance(meta_raw, dict):
-                raise ValueError("its __meta__ is not a table")
-            meta = _Fields(path, outdir, "__meta__.")
-            meta.update(meta_raw)
-            parts = _Fields(path, outdir, "")
-            for k in z.files:
-                if k == "__meta__":
-                    continue
-                prefix, name = k.split("/", 1)
-                arr = z[k]
-                if prefix not in parts:
-                    parts[prefix] = _Fields(path, outdir, prefix + "/")
-                parts[prefix][name] = arr.item() if arr.ndim == 0 else arr
-    except FileNotFoundError:
-        raise CaseError("--resume", outdir, "a checkpoint on every rank", f"{path} is missing") from None
-    except Exception as err:             # a truncated or damaged file: zipfile, zlib, numpy, json errors
-        raise CaseError("--resume", outdir, "a readable checkpoint",
-                        f"{path} is damaged ({type(err).__name__}: {err}); {_rerun(outdir)}") from None
+    with _opened(path, outdir) as z:
+        meta = _Fields(path, outdir, "__meta__.")
+        meta.update(_meta(z))
+        parts = _Fields(path, outdir, "")
+        for k in z.files:
+            if k == "__meta__":
+                continue
+            prefix, name = k.split("/", 1)
+            arr = z[k]
+            if prefix not in parts:
+                parts[prefix] = _Fields(path, outdir, prefix + "/")
+            parts[prefix][name] = arr.item() if arr.ndim == 0 else arr
     return meta, parts
 
 

@@ -26,10 +26,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from fsi.plumbing import child_env
+from fsi.plumbing import REPO as _TREE, child_env
 
 FSI = Path(__file__).resolve().parent
-REPO = FSI.parent
+REPO = Path(_TREE)
 STAMP = FSI / "__pycache__" / "warmup.stamp"
 
 # (case, end time, overrides): a few steps each, output at the end only

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fsi.plumbing import child_env
+from fsi.plumbing import REPO as _TREE, child_env
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(_TREE)
 CASES = REPO / "cases"
 
 # Element meshes to match the particle spacing: the gate's 30 x 4 at 1 mm (the paper), coarser

@@ -32,22 +32,25 @@ class StoppingTest:
     ``structure.newton_tol``) and a cap ``maxit`` (``structure.newton_max_iter``).
 
     Force test, before a solve: the structural residual including the contact forces,
-    ‖r − Ws^T λ‖ ≤ tol · max(r0, ‖Ws^T λ‖, 1e-3 r0_max), r0 the step's first residual and
-    r0_max the largest first residual of the run so far (a step whose predictor is already
-    nearly exact, r0 ~ round-off, would otherwise chase round-off), or below the residual's
-    round-off floor ε ‖K‖∞ h (``set_floor``; ε the machine epsilon, h the shortest segment
-    of the wetted surface: the strain is computed from F = I + ∇u with an absolute error ~ε,
-    so the internal forces carry errors ~ε E h, and ‖K‖∞ ~ E).  Increment test, after a
-    solve: max|δU| ≤ tol · max(u_s, δU_0), u_s the largest surface displacement at the
-    step's start and δU_0 the step's first increment.  The residual of a bending structure
-    stalls near its round-off floor, far above tol · r0 for a stiff one; the increments keep
-    contracting (by ≤ ``TangentPolicy.slow_ratio`` per iteration, or the tangent is
-    refreshed), so stopping on the increment leaves an error ≤ tol × its scale.
+    ‖r − Ws^T λ‖ ≤ tol · max(f_s, ‖Ws^T λ‖, 1e-3 r0_max), f_s the step's own force scale
+    max(‖M a_n‖, ‖f_eq‖) (the inertial force of the step's start and the external load at
+    the equation point, ``Structure.force_scale``: what the structure carries, not how far
+    the predictor missed) and r0_max the largest first residual of the run so far (a
+    structure at rest with no load, f_s = 0, would otherwise chase round-off), or below the
+    residual's round-off floor ε ‖K‖∞ h (``set_floor``; ε the machine epsilon, h the
+    shortest segment of the wetted surface: the strain is computed from F = I + ∇u with an
+    absolute error ~ε, so the internal forces carry errors ~ε E h, and ‖K‖∞ ~ E).
+    Increment test, after a solve: max|δU| ≤ tol · max(u_s, δU_0), u_s the surface's
+    largest displacement apart from its clamp's rigid motion at the step's start
+    (``displacement_scale``) and δU_0 the step's first increment.  The residual of a bending
+    structure stalls near its round-off floor, far above tol · f_s for a stiff one; the
+    increments keep contracting (by ≤ ``TangentPolicy.slow_ratio`` per iteration, or the
+    tangent is refreshed), so stopping on the increment leaves an error ≤ tol × its scale.
 
     At ``maxit`` iterations the step is accepted as it is and reported capped
     (``NewtonResult.capped``; the time loop counts such steps and warns once)."""
 
-    def __init__(self, tol: float = 1e-9, maxit: int = 25):
+    def __init__(self, tol: float = 1e-6, maxit: int = 25):
         self.rtol = self.utol = float(tol)
         self.maxit = int(maxit)
         self.r0_max = 0.0
@@ -58,15 +61,16 @@ class StoppingTest:
         from petsc4py import PETSc
         self.floor = np.finfo(float).eps * K.norm(PETSc.NormType.NORM_INFINITY) * h
 
-    def begin(self, uscale: float) -> None:
-        self.uscale, self.r0, self.du0 = uscale, None, None
+    def begin(self, uscale: float, fscale: float) -> None:
+        """A new step: its displacement scale u_s and force scale f_s."""
+        self.uscale, self.fscale, self.r0, self.du0 = uscale, fscale, None, None
 
     def residual_small(self, rn: float, fcn: float) -> bool:
-        if self.r0 is None:                     # the step's first residual: the scale
+        if self.r0 is None:                     # the step's first residual: never converged
             self.r0 = rn
             self.r0_max = max(self.r0_max, rn)
             return False
-        return rn <= max(self.rtol * max(self.r0, fcn, 1e-3 * self.r0_max), self.floor)
+        return rn <= max(self.rtol * max(self.fscale, fcn, 1e-3 * self.r0_max), self.floor)
 
     def increment_small(self, du: float) -> bool:
         if self.du0 is None:
@@ -218,7 +222,7 @@ class ContactNewton:
         mu_eff = np.full(C, self.mu_f)
         ws = rows.cs
         self.system.begin_step(rows)
-        self.stop.begin(uscale)
+        self.stop.begin(uscale, self.S.force_scale())
         rn_prev = math.inf
         for it in range(self.stop.maxit):
             r = self._residual(dt, self.tangent.wanted(dt))
@@ -309,5 +313,30 @@ def shortest_segment(surf) -> float:
 
 
 def displacement_scale(surf) -> float:
-    """The largest surface displacement (the increment test's scale, StoppingTest)."""
-    return float(np.abs(surf.points - surf.points_ref).max()) if len(surf.points) else 0.0
+    """The increment test's scale (StoppingTest): the largest surface displacement apart
+    from the clamp's rigid motion, max |x − (R X + c)| over the surface's points, R, c the
+    rotation and translation that carry the clamped points (``surf.fixed``) best from X to x
+    (``rigid_fit``).  A clamp that has not moved (or fewer than two clamped points) leaves
+    R = I, c = 0: the largest displacement itself.  A structure carried by a moving clamp
+    (tests/integration/test_moving_walls.py's turning plate) would otherwise measure its
+    increments against the clamp's metres of travel rather than its own deformation."""
+    if not len(surf.points):
+        return 0.0
+    x, X = np.asarray(surf.points), np.asarray(surf.points_ref)
+    fixed = np.asarray(surf.fixed, dtype=bool)
+    if np.count_nonzero(fixed) < 2 or np.array_equal(x[fixed], X[fixed]):
+        return float(np.abs(x - X).max())
+    R, c = rigid_fit(X[fixed], x[fixed])
+    return float(np.abs(x - (X @ R.T + c)).max())
+
+
+def rigid_fit(X: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R, c): the 2D rotation R and translation c minimising Σ |x_i − (R X_i + c)|² over
+    point pairs (X_i, x_i) (the orthogonal Procrustes problem in the plane: the angle
+    θ = atan2(Σ a_i × b_i, Σ a_i · b_i) of the centred points a = X − X̄, b = x − x̄,
+    c = x̄ − R X̄; Schönemann 1966)."""
+    Xc, xc = X.mean(axis=0), x.mean(axis=0)
+    a, b = X - Xc, x - xc
+    th = math.atan2(float(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])), float(np.sum(a * b)))
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    return R, xc - R @ Xc

@@ -71,10 +71,5 @@ class Structure(Protocol):
     def end_step(self) -> None:
         """Velocities and accelerations of the converged step; time advances."""
 
-    def force_scale(self) -> float:
-        """The step's own force scale max(‖M a_n‖, ‖f_eq‖) (2-norms over all ranks, a_n the
-        acceleration at the step's start, f_eq the external load at the equation point;
-        after ``begin_step``): the Newton's force test is relative to it."""
-
     def surface(self) -> Surface:
         """The wetted boundary at the current iterate."""

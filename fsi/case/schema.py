@@ -108,7 +108,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "integrator": Key("str", "newmark", choices=("newmark", "wilson")),
         "wilson_theta": Key("float", 1.4, check=lambda t: 1.37 <= t <= 2.0,
                             expected="theta in [1.37, 2] (unconditionally stable range)"),
-        "newton_tol": Key("float", 1e-6, check=_pos, expected="a positive relative tolerance"),
+        "newton_tol": Key("float", 1e-9, check=_pos, expected="a positive relative tolerance"),
         "newton_max_iter": Key("int", 25, check=lambda n: n >= 1, expected="an integer >= 1"),
         "geometry": Key("table"),
         "load": Key("table"),

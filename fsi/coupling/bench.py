@@ -85,11 +85,6 @@ class GateStandIn:
     def end_step(self):
         self.u[:] = 0.0          # keep the geometry fixed: a steady benchmark
 
-    def force_scale(self):
-        """No inertia and no load (interfaces.Structure.force_scale): the force test's scale is
-        the run's first residual."""
-        return 0.0
-
     def surface(self):
         p = self.X[self.pts_nodes] + self.u[self.pdofs]
         return Surface(self.X[self.pts_nodes], p, self.seg, self.pdofs)

@@ -94,7 +94,7 @@ class Coupler:
     """Monolithic SPH–FEM coupling through node-to-segment contact (see module doc)."""
 
     def __init__(self, cfg, S: Structure, F: Fluid, comm, dt, gravity=None, v_max=None,
-                 method="auto", factor="mumps", newton_tol=1e-6, newton_max_iter=25,
+                 method="auto", factor="mumps", newton_tol=1e-9, newton_max_iter=25,
                  set_acceleration=False, structure_comm=None, timers: Timers | None = None):
         self.cfg, self.F, self.comm = cfg, F, comm
         self.timers = timers if timers is not None else Timers()

@@ -32,25 +32,23 @@ class StoppingTest:
     ``structure.newton_tol``) and a cap ``maxit`` (``structure.newton_max_iter``).
 
     Force test, before a solve: the structural residual including the contact forces,
-    ‖r − Ws^T λ‖ ≤ tol · max(f_s, ‖Ws^T λ‖, 1e-3 r0_max), f_s the step's own force scale
-    max(‖M a_n‖, ‖f_eq‖) (the inertial force of the step's start and the external load at
-    the equation point, ``Structure.force_scale``: what the structure carries, not how far
-    the predictor missed) and r0_max the largest first residual of the run so far (a
-    structure at rest with no load, f_s = 0, would otherwise chase round-off), or below the
-    residual's round-off floor ε ‖K‖∞ h (``set_floor``; ε the machine epsilon, h the
-    shortest segment of the wetted surface: the strain is computed from F = I + ∇u with an
-    absolute error ~ε, so the internal forces carry errors ~ε E h, and ‖K‖∞ ~ E).
-    Increment test, after a solve: max|δU| ≤ tol · max(u_s, δU_0), u_s the surface's
-    largest displacement apart from its clamp's rigid motion at the step's start
-    (``displacement_scale``) and δU_0 the step's first increment.  The residual of a bending
-    structure stalls near its round-off floor, far above tol · f_s for a stiff one; the
-    increments keep contracting (by ≤ ``TangentPolicy.slow_ratio`` per iteration, or the
-    tangent is refreshed), so stopping on the increment leaves an error ≤ tol × its scale.
+    ‖r − Ws^T λ‖ ≤ tol · max(r0, ‖Ws^T λ‖, 1e-3 r0_max), r0 the step's first residual and
+    r0_max the largest first residual of the run so far (a step whose predictor is already
+    nearly exact, r0 ~ round-off, would otherwise chase round-off), or below the residual's
+    round-off floor ε ‖K‖∞ h (``set_floor``; ε the machine epsilon, h the shortest segment
+    of the wetted surface: the strain is computed from F = I + ∇u with an absolute error ~ε,
+    so the internal forces carry errors ~ε E h, and ‖K‖∞ ~ E).  Increment test, after a
+    solve: max|δU| ≤ tol · max(u_s, δU_0), u_s the surface's largest displacement apart from
+    its clamp's rigid motion at the step's start (``displacement_scale``) and δU_0 the step's
+    first increment.  The residual of a bending structure stalls near its round-off floor,
+    far above tol · r0 for a stiff one; the increments keep contracting (by ≤
+    ``TangentPolicy.slow_ratio`` per iteration, or the tangent is refreshed), so stopping on
+    the increment leaves an error ≤ tol × its scale.
 
     At ``maxit`` iterations the step is accepted as it is and reported capped
     (``NewtonResult.capped``; the time loop counts such steps and warns once)."""
 
-    def __init__(self, tol: float = 1e-6, maxit: int = 25):
+    def __init__(self, tol: float = 1e-9, maxit: int = 25):
         self.rtol = self.utol = float(tol)
         self.maxit = int(maxit)
         self.r0_max = 0.0
@@ -61,16 +59,15 @@ class StoppingTest:
         from petsc4py import PETSc
         self.floor = np.finfo(float).eps * K.norm(PETSc.NormType.NORM_INFINITY) * h
 
-    def begin(self, uscale: float, fscale: float) -> None:
-        """A new step: its displacement scale u_s and force scale f_s."""
-        self.uscale, self.fscale, self.r0, self.du0 = uscale, fscale, None, None
+    def begin(self, uscale: float) -> None:
+        self.uscale, self.r0, self.du0 = uscale, None, None
 
     def residual_small(self, rn: float, fcn: float) -> bool:
-        if self.r0 is None:                     # the step's first residual: never converged
+        if self.r0 is None:                     # the step's first residual: the scale
             self.r0 = rn
             self.r0_max = max(self.r0_max, rn)
             return False
-        return rn <= max(self.rtol * max(self.fscale, fcn, 1e-3 * self.r0_max), self.floor)
+        return rn <= max(self.rtol * max(self.r0, fcn, 1e-3 * self.r0_max), self.floor)
 
     def increment_small(self, du: float) -> bool:
         if self.du0 is None:
@@ -222,7 +219,7 @@ class ContactNewton:
         mu_eff = np.full(C, self.mu_f)
         ws = rows.cs
         self.system.begin_step(rows)
-        self.stop.begin(uscale, self.S.force_scale())
+        self.stop.begin(uscale)
         rn_prev = math.inf
         for it in range(self.stop.maxit):
             r = self._residual(dt, self.tangent.wanted(dt))

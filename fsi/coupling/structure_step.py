@@ -66,7 +66,7 @@ def no_contacts(dt: float) -> ContactRows:
 class StructureStep:
     """``step(dt, t_new)``: begin_step, the Newton on no contacts, end_step (module doc)."""
 
-    def __init__(self, S, comm, newton_tol: float = 1e-6, newton_max_iter: int = 25, package: str = "mumps"):
+    def __init__(self, S, comm, newton_tol: float = 1e-9, newton_max_iter: int = 25, package: str = "mumps"):
         self.S, self.scale = S, displacement_scale
         self.system = PlainSystem(package)
         self.newton = ContactNewton(S, self.system, StoppingTest(newton_tol, newton_max_iter),

@@ -235,15 +235,6 @@ class StructureSolver:
             self.u.x.scatter_forward()
         self._sync_ueq()
 
-    def force_scale(self) -> float:
-        """max(‖M a_n‖, ‖f_eq‖) over all ranks (interfaces.Structure.force_scale)."""
-        n = self._nown
-        ma = self.la.mass_product(self.integrator.an[:n])
-        sq = np.array([float(ma @ ma), float(self._feq @ self._feq)])
-        if self.comm.Get_size() > 1:
-            sq = self.comm.allreduce(sq)
-        return float(np.sqrt(sq.max()))
-
     def end_step(self):
         """v_{n+1}, a_{n+1} from the converged U; time and step counter advance."""
         ig = self.integrator

@@ -234,7 +234,7 @@ def test_rigid_gate_carries_the_hydrostatic_load(tmp_path):
 @pytest.fixture(scope="module")
 def antoci_one_rank(tmp_path_factory):
     """The one-rank reference run of test_antoci_one_rank_vs_two, run once for its partitions."""
-    return _antoci(tmp_path_factory.mktemp("antoci"), "one", ["run.end_time=0.03", "structure.newton_tol=1e-9"], 1)
+    return _antoci(tmp_path_factory.mktemp("antoci"), "one", ["run.end_time=0.03"], 1)
 
 
 @pytest.mark.slow
@@ -243,12 +243,11 @@ def test_antoci_one_rank_vs_two(tmp_path, partition, antoci_one_rank):
     """The Antoci gate at 4 mm to t = 0.03 s on 1 rank (Woodbury system) and 2 ranks
     (particles of both ranks touch the gate), the structure replicated on each rank (the
     same Woodbury system on both, contacts gathered) or distributed (condensed system,
-    MUMPS): tip x and y agree within 1e-8 of the tip x excursion (measured 3.0e-9 distributed:
-    round-off of the SPH sums and the two Newton variants, both converged to newton_tol 1e-9,
-    tighter than the default 1e-6, at which the two variants' stopping errors differ by
-    1.4e-5 of the excursion), max_penetration = 0 on both."""
+    MUMPS): tip x and y agree within 1e-8 of the tip x excursion (measured 2e-11 distributed:
+    round-off of the SPH sums and the two Newton variants, both converged to 1e-8 of the
+    force scale), max_penetration = 0 on both."""
     o1, s1 = antoci_one_rank
-    o2, s2 = _antoci(tmp_path, "two", ["run.end_time=0.03", "run.checkpoint_every=500", "structure.newton_tol=1e-9",
+    o2, s2 = _antoci(tmp_path, "two", ["run.end_time=0.03", "run.checkpoint_every=500",
                                        f"coupling.structure_partition=\"{partition}\""], 2)
     assert s2["ranks"] == 2 and s1["status"] == s2["status"] == "ok"
     assert s1["max_penetration"] == 0.0 and s2["max_penetration"] == 0.0

@@ -16,8 +16,7 @@ def _run(tmp_path, method):
     sim = simulation(tmp_path, IMPACT_PLATE, method)
     case = sim.case
     sim.coupler = Coupler(case.coupling, sim.structure, sim.fluid, MPI.COMM_WORLD, sim.dt,
-                          gravity=case.gravity, method=method, structure_comm=sim.structure.comm,
-                          newton_tol=1e-9)
+                          gravity=case.gravity, method=method, structure_comm=sim.structure.comm)
     sim.fluid.v[:, 1] = -1.0
     x0 = sim.fluid.x.copy()
     contacts = 0
@@ -31,11 +30,11 @@ def test_woodbury_and_nest_agree_on_the_real_plate(tmp_path):
     """A 10 × 6 mm block at 1 m/s onto the clamped–clamped plate (8 × 2 Q2, SVK, ζ = 2 %),
     333 steps: Woodbury (modified Newton on a kept factorisation, contacts by the Woodbury
     identity), nest (MatNest → AIJ → MUMPS, full Newton) and condensed give the same
-    structure displacement and particle displacements.  Both Newtons stop at 1e-9 of the
-    force scale or of the displacement scale (newton_tol 1e-9 here, tighter than the default
-    1e-6: the agreement is measured where the stopping test's error is small), so they agree
-    to that effect: measured nest vs condensed 1.6e-13 (round-off), Woodbury vs nest 1.35e-9
-    of the largest displacement; asserted at 3e-12 and 5e-9.  No particle inside the plate (fsi.penetration)."""
+    structure displacement and particle displacements.  Both Newtons stop at 1e-8 of the
+    force scale (or an increment 1e-9 of the displacement), so they agree to that effect:
+    measured nest vs condensed 3.6e-13 (round-off), Woodbury vs nest 2.8e-10 to 9.7e-10 of the
+    largest displacement over three runs (the refresh policy is timed); asserted at 3e-12 and
+    5e-9.  No particle inside the plate (fsi.penetration)."""
     res = {m: _run(tmp_path, m) for m in ("woodbury", "nest", "condensed")}
     u = {m: r[0].structure.u.x.array.copy() for m, r in res.items()}
     dx = {m: r[0].fluid.x - r[1] for m, r in res.items()}

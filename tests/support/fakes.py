@@ -99,10 +99,6 @@ class FakeStructure:
             self.v = self.vn + 0.5 * dt * (self.an + a)
         self.a = a
 
-    def force_scale(self):
-        """max(‖M a_n‖, ‖f_ext‖) (interfaces.Structure.force_scale; the stand-in's load is constant)."""
-        return float(max(np.linalg.norm(self.M * self.an), np.linalg.norm(self.f_ext)))
-
     def surface(self):
         pts = self.X + self.u[self.pdofs]
         return Surface(self.X.copy(), pts, self.seg.copy(), self.pdofs.copy())

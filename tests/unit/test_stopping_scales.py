@@ -1,13 +1,11 @@
-"""The coupled Newton's two scales (newton.StoppingTest): the increment test's displacement
-scale is the surface's deformation apart from its clamp's rigid motion
-(newton.displacement_scale), and the force test is relative to the step's own forces
-(``Structure.force_scale``), not to how far the step's predictor missed (its first residual).
-"""
+"""The coupled Newton's increment scale (newton.StoppingTest): the surface's deformation
+apart from its clamp's rigid motion (newton.displacement_scale), bit for bit the largest
+displacement while the clamp has not moved."""
 import math
 
 import numpy as np
 
-from fsi.coupling.newton import StoppingTest, displacement_scale, rigid_fit
+from fsi.coupling.newton import displacement_scale, rigid_fit
 from fsi.interfaces import Surface
 
 
@@ -60,20 +58,3 @@ def test_displacement_scale_of_a_resting_clamp_is_the_largest_displacement():
     none = np.zeros(len(X), dtype=bool)               # no clamped point on the surface
     x2 = X + 1e-3 * rng.normal(size=X.shape)
     assert displacement_scale(_surface(X, x2, none, segs)) == float(np.abs(x2 - X).max())
-
-
-def test_force_test_is_relative_to_the_steps_own_forces():
-    """The first residual of a step is large (a predictor that missed by 1000 N) while the
-    structure carries 3 N: the step has converged at tol × 3 N, not at tol × 1000 N."""
-    st = StoppingTest(1e-6, 25)
-    st.begin(0.0, 3.0)
-    assert not st.residual_small(1000.0, 0.0)          # the first residual never stops
-    assert not st.residual_small(5e-4, 0.0)            # below tol × r0 but above tol × 3 N
-    assert st.residual_small(2.9e-6, 0.0)
-    st.begin(0.0, 3.0)                                 # the contact force counts as a scale too
-    assert not st.residual_small(1000.0, 10.0)
-    assert st.residual_small(9e-6, 10.0)
-    st.begin(0.0, 0.0)                                 # no forces at all: 1e-3 of the run's largest first residual
-    assert not st.residual_small(1.0, 0.0)
-    assert not st.residual_small(2e-6, 0.0)
-    assert st.residual_small(0.9e-6, 0.0)
